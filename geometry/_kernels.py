@@ -124,6 +124,27 @@ def basis_funs(knots, degree, span, t, values, left, right):  # type: ignore[no-
 
 
 @nb.njit(**_JIT)
+def basis_funs_on_knot(knots, degree, span, t, values, left, right):  # type: ignore[no-untyped-def]
+    """A2.2 with the ratios divided out first, for ``t`` on a knot or a domain end.
+
+    There ``left`` or ``right`` vanishes and this form gives exact zeros and
+    ones (``x / x == 1``), where A2.2's ``x * (1 / x)`` can be off by an ulp:
+    a clamped curve then ends exactly at its end control points.
+    """
+    values[0] = 1.0
+    for j in range(1, degree + 1):
+        left[j] = t - knots[span + 1 - j]
+        right[j] = knots[span + j] - t
+        saved = 0.0
+        for r in range(j):
+            total = right[r + 1] + left[j - r]
+            value = values[r]
+            values[r] = saved + (right[r + 1] / total) * value
+            saved = (left[j - r] / total) * value
+        values[j] = saved
+
+
+@nb.njit(**_JIT)
 def ders_basis_funs(knots, degree, span, t, order, ders, ndu, a, left, right):  # type: ignore[no-untyped-def]
     """Basis functions and their derivatives up to ``order`` into ``ders[k, j]`` (A2.3).
 
@@ -244,7 +265,10 @@ def _curve_points_range(knots, degree, cpts, table, rational, t, out, start, sto
                 span += 1
             while knots[span] > tk:
                 span -= 1
-        basis_funs(knots, degree, span, tk, values, left, right)
+        if tk == knots[span] or tk >= b:
+            basis_funs_on_knot(knots, degree, span, tk, values, left, right)
+        else:
+            basis_funs(knots, degree, span, tk, values, left, right)
         combine(values, cpts, span - degree, degree, acc)
         if rational:
             inv = 1.0 / acc[dim]
@@ -311,7 +335,10 @@ def basis_table(knots, degree, n, t, spans, values):  # type: ignore[no-untyped-
         ti = t[i]
         span = next_span(knots, degree, n, ti, span)
         spans[i] = span
-        basis_funs(knots, degree, span, ti, values[i], left, right)
+        if ti == knots[span] or ti >= knots[n + 1]:
+            basis_funs_on_knot(knots, degree, span, ti, values[i], left, right)
+        else:
+            basis_funs(knots, degree, span, ti, values[i], left, right)
 
 
 @nb.njit(**_JIT)
@@ -389,7 +416,7 @@ def chord_parameters(points, exponent, closing):  # type: ignore[no-untyped-def]
             shortest = step
             where = k
         if exponent != 1.0:
-            step = step ** exponent
+            step = step**exponent
         out[k] = out[k - 1] + step
     return out, shortest, where
 

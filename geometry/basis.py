@@ -43,7 +43,7 @@ def check_parameters(t: ArrayLike, domain: tuple[float, float], field: str = "t"
         i = int(outside[0])
         where = f"{field}[{i}]" if array.ndim else field
         raise ParameterError(
-            f"{where}={flat[i]!r} is outside the domain [{start!r}, {end!r}]", where
+            f"{where}={float(flat[i])!r} is outside the domain [{float(start)!r}, {float(end)!r}]", where
         )
     if flat.size and (flat.min() < start or flat.max() > end):
         array = np.clip(array, start, end)
@@ -94,9 +94,7 @@ def basis_functions(knots: ArrayLike, degree: int, t: ArrayLike) -> tuple[IntArr
     return spans.reshape(shape), values.reshape(shape + (degree + 1,))
 
 
-def basis_function_derivatives(
-    knots: ArrayLike, degree: int, t: ArrayLike, order: int
-) -> tuple[IntArray, FloatArray]:
+def basis_function_derivatives(knots: ArrayLike, degree: int, t: ArrayLike, order: int) -> tuple[IntArray, FloatArray]:
     """Non-zero basis functions and derivatives up to ``order`` (A2.3).
 
     Returns
@@ -132,9 +130,7 @@ def design_matrix(knots: ArrayLike, degree: int, t: ArrayLike) -> scipy.sparse.c
     _kernels.basis_table(k, degree, n, params, spans, values)
     columns = spans[:, None] - degree + np.arange(degree + 1)
     indptr = np.arange(0, params.size * (degree + 1) + 1, degree + 1)
-    return scipy.sparse.csr_array(
-        (values.reshape(-1), columns.reshape(-1), indptr), shape=(params.size, n + 1)
-    )
+    return scipy.sparse.csr_array((values.reshape(-1), columns.reshape(-1), indptr), shape=(params.size, n + 1))
 
 
 def _check_order(order: object) -> int:

@@ -61,9 +61,7 @@ def check_weights(weights: ArrayLike | None, count: int, field: str = "weights")
     except (TypeError, ValueError) as exc:
         raise WeightsError(f"{field} must be a list of numbers ({exc})", field) from None
     if array.ndim != 1 or array.size != count:
-        raise WeightsError(
-            f"{field} must have one value per control point ({count}), got shape {array.shape}", field
-        )
+        raise WeightsError(f"{field} must have one value per control point ({count}), got shape {array.shape}", field)
     bad = np.flatnonzero(~(np.isfinite(array) & (array > 0)))
     if bad.size:
         i = int(bad[0])
@@ -144,8 +142,12 @@ class BSplineCurve:
     ) -> BSplineCurve:
         """Unchecked constructor for data the kernel produced itself."""
         curve = cls.__new__(cls)
-        curve._set(degree, np.array(knots, dtype=np.float64), np.array(control_points, dtype=np.float64),
-                   None if weights is None else np.array(weights, dtype=np.float64))
+        curve._set(
+            degree,
+            np.array(knots, dtype=np.float64),
+            np.array(control_points, dtype=np.float64),
+            None if weights is None else np.array(weights, dtype=np.float64),
+        )
         return curve
 
     @classmethod
@@ -198,8 +200,7 @@ class BSplineCurve:
     def __repr__(self) -> str:
         kind = "NURBS" if self.is_rational else "B-spline"
         return (
-            f"<BSplineCurve {kind} degree={self.degree} n_control={self.n_control} "
-            f"dim={self.dim} domain={self.domain}>"
+            f"<BSplineCurve {kind} degree={self.degree} n_control={self.n_control} dim={self.dim} domain={self.domain}>"
         )
 
     def __eq__(self, other: object) -> bool:
@@ -211,8 +212,11 @@ class BSplineCurve:
             and np.array_equal(self.control_points, other.control_points)
             and (
                 (self.weights is None and other.weights is None)
-                or (self.weights is not None and other.weights is not None
-                    and np.array_equal(self.weights, other.weights))
+                or (
+                    self.weights is not None
+                    and other.weights is not None
+                    and np.array_equal(self.weights, other.weights)
+                )
             )
         )
 
@@ -325,8 +329,11 @@ class BSplineCurve:
         )
 
     def reverse(self) -> BSplineCurve:
-        """The same curve traversed backwards; ``reverse().evaluate(a + b - t) == evaluate(t)``."""
-        knots, cpts = modify.reverse(self.knots, self._cpts)
+        """The same curve traversed backwards on the same domain ``(a, b)``.
+
+        ``reverse().evaluate(a + b - t) == evaluate(t)``.
+        """
+        knots, cpts = modify.reverse(self.knots, self.degree, self._cpts)
         return self._from_homogeneous(self.degree, knots, cpts, self.is_rational)
 
     def clamp(self) -> BSplineCurve:
@@ -365,10 +372,16 @@ class BSplineCurve:
         if current == 0:
             raise KnotRemovalError(f"t={t!r} is not a knot of the curve", "t")
         if times > current:
-            raise KnotRemovalError(f"times: t={t!r} has multiplicity {current}, cannot remove it {times} times", "times")
+            raise KnotRemovalError(
+                f"times: t={t!r} has multiplicity {current}, cannot remove it {times} times", "times"
+            )
         hom_tolerance = tolerance
         if self.weights is not None:
-            hom_tolerance = tolerance * float(self.weights.min()) / (1.0 + float(np.max(np.linalg.norm(self.control_points, axis=1))))
+            hom_tolerance = (
+                tolerance
+                * float(self.weights.min())
+                / (1.0 + float(np.max(np.linalg.norm(self.control_points, axis=1))))
+            )
         knots, cpts, removed = modify.remove_knot(
             self.knots, self.degree, self._cpts, t, times, hom_tolerance, self._cpts.shape[1]
         )

@@ -173,6 +173,9 @@ def interpolate(
     d0 = _check_derivative(start_derivative, dim, "start_derivative")
     d1 = _check_derivative(end_derivative, dim, "end_derivative")
     extra = (d0 is not None) + (d1 is not None)
+    if extra and degree < 2:
+        field = "start_derivative" if d0 is not None else "end_derivative"
+        raise FitError(f"{field}: end derivatives need degree >= 2 (a polyline's tangent is its first leg)", field)
     if q.shape[0] + extra < degree + 1:
         raise FitError(
             f"points: a degree {degree} interpolant needs at least {degree + 1 - extra} points, got {q.shape[0]}",
@@ -245,11 +248,13 @@ def _interpolate_closed(q: FloatArray, degree: int, method: str) -> BSplineCurve
         base = ubar.copy()  # knots at the data parameters
     else:
         # Even degrees interpolate between knots (at the data sites the periodic system can be singular).
-        base = np.concatenate((
-            [0.5 * (ubar[-2] - 1.0)],
-            0.5 * (ubar[:-2] + ubar[1:-1]),
-            [0.5 * (ubar[-2] + 1.0)],
-        ))
+        base = np.concatenate(
+            (
+                [0.5 * (ubar[-2] - 1.0)],
+                0.5 * (ubar[:-2] + ubar[1:-1]),
+                [0.5 * (ubar[-2] + 1.0)],
+            )
+        )
     spans = np.diff(base)  # one period of spans, count of them
     # Full periodic knot vector: p spans before and after the period.
     before = base[0] - np.cumsum(spans[::-1][:p])[::-1]

@@ -64,14 +64,14 @@ def check_knots(knots: ArrayLike, degree: int, n_control: int, field: str = "kno
     drops = np.flatnonzero(np.diff(array) < 0)
     if drops.size:
         i = int(drops[0]) + 1
+        later, earlier = float(array[i]), float(array[i - 1])
         raise KnotVectorError(
-            f"{field} must be non-decreasing: {field}[{i}]={array[i]!r} < {field}[{i - 1}]={array[i - 1]!r}",
-            f"{field}[{i}]",
+            f"{field} must be non-decreasing: {field}[{i}]={later!r} < {field}[{i - 1}]={earlier!r}", f"{field}[{i}]"
         )
     start, end = array[degree], array[n_control]
     if not start < end:
         raise KnotVectorError(
-            f"{field} give an empty domain: {field}[{degree}] = {field}[{n_control}] = {start!r}",
+            f"{field} give an empty domain: {field}[{degree}] = {field}[{n_control}] = {float(start)!r}",
             field,
         )
     values, multiplicities, firsts = _runs(array)
@@ -81,7 +81,7 @@ def check_knots(knots: ArrayLike, degree: int, n_control: int, field: str = "kno
         if multiplicity > limit:
             where = "an interior knot" if interior else "a knot"
             raise KnotVectorError(
-                f"{field}[{first}]={value!r} is repeated {multiplicity} times; {where} of a degree "
+                f"{field}[{first}]={float(value)!r} is repeated {multiplicity} times; {where} of a degree "
                 f"{degree} curve may be repeated at most {limit} times",
                 f"{field}[{first}]",
             )
@@ -162,14 +162,10 @@ def _check_count(n_control: object, degree: int) -> None:
     if isinstance(n_control, bool) or not isinstance(n_control, (int, np.integer)):
         raise KnotVectorError(f"n_control must be an integer, got {n_control!r}", "n_control")
     if n_control < degree + 1:
-        raise KnotVectorError(
-            f"n_control must be at least degree + 1 = {degree + 1}, got {n_control}", "n_control"
-        )
+        raise KnotVectorError(f"n_control must be at least degree + 1 = {degree + 1}, got {n_control}", "n_control")
 
 
 def is_clamped(knots: FloatArray, degree: int) -> bool:
     """True when the first and last ``degree + 1`` knots are equal (the curve ends at its end points)."""
     tolerance = knot_tolerance(knots)
-    return bool(
-        knots[degree] - knots[0] <= tolerance and knots[-1] - knots[-degree - 1] <= tolerance
-    )
+    return bool(knots[degree] - knots[0] <= tolerance and knots[-1] - knots[-degree - 1] <= tolerance)

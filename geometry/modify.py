@@ -57,9 +57,7 @@ def insert_knot(
     return _insert_at(knots, degree, cpts, t, k, s, times, n)
 
 
-def refine_knots(
-    knots: FloatArray, degree: int, cpts: FloatArray, new: FloatArray
-) -> tuple[FloatArray, FloatArray]:
+def refine_knots(knots: FloatArray, degree: int, cpts: FloatArray, new: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Insert the sorted knots ``new`` all at once (knot refinement, The NURBS Book A5.4)."""
     if new.size == 0:
         return knots, cpts
@@ -104,9 +102,9 @@ def clamp(knots: FloatArray, degree: int, cpts: FloatArray) -> tuple[FloatArray,
     control points and knots outside; the shape on the domain is unchanged.
     """
     knots, cpts = _clamp_start(knots, degree, cpts)
-    reversed_knots, reversed_cpts = reverse(knots, cpts)
+    reversed_knots, reversed_cpts = reverse(knots, degree, cpts)
     reversed_knots, reversed_cpts = _clamp_start(reversed_knots, degree, reversed_cpts)
-    return reverse(reversed_knots, reversed_cpts)
+    return reverse(reversed_knots, degree, reversed_cpts)
 
 
 def _clamp_start(knots: FloatArray, degree: int, cpts: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -149,9 +147,10 @@ def _insert_at(
     return new_knots, new
 
 
-def reverse(knots: FloatArray, cpts: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The same curve traversed backwards: ``knots' = knots[0] + knots[-1] - knots[::-1]``."""
-    new_knots = knots[0] + knots[-1] - knots[::-1]
+def reverse(knots: FloatArray, degree: int, cpts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The same curve traversed backwards on the same domain ``[a, b]``: ``knots' = a + b - knots[::-1]``."""
+    n = cpts.shape[0] - 1
+    new_knots = (knots[degree] + knots[n + 1]) - knots[::-1]
     return new_knots, cpts[::-1].copy()
 
 
@@ -172,9 +171,7 @@ def split(
     return (left_knots, cpts[: joint + 1].copy()), (right_knots, cpts[joint:].copy())
 
 
-def decompose(
-    knots: FloatArray, degree: int, cpts: FloatArray
-) -> tuple[FloatArray, FloatArray]:
+def decompose(knots: FloatArray, degree: int, cpts: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Bezier pieces of a clamped curve (The NURBS Book A5.6).
 
     Returns
@@ -303,9 +300,7 @@ def remove_knot(
     return new_knots, keep, removed
 
 
-def elevate_degree(
-    knots: FloatArray, degree: int, cpts: FloatArray, times: int
-) -> tuple[FloatArray, FloatArray]:
+def elevate_degree(knots: FloatArray, degree: int, cpts: FloatArray, times: int) -> tuple[FloatArray, FloatArray]:
     """Raise the degree of a clamped curve by ``times`` (The NURBS Book A5.9).
 
     Every distinct knot's multiplicity grows by ``times``, so the continuity
@@ -398,7 +393,7 @@ def elevate_degree(
                 first -= 1
                 last += 1
         if a != p:
-            for i in range(ph - oldr):
+            for _ in range(ph - oldr):
                 Uh[kind] = ua
                 kind += 1
         for j in range(lbz, rbz + 1):
@@ -423,4 +418,6 @@ def check_inside(knots: FloatArray, degree: int, n: int, t: float, field: str = 
     """Refuse a parameter not strictly inside the domain."""
     start, end = knots[degree], knots[n + 1]
     if not start < t < end:
-        raise ParameterError(f"{field}={t!r} must lie strictly inside the domain ({start!r}, {end!r})", field)
+        raise ParameterError(
+            f"{field}={t!r} must lie strictly inside the domain ({float(start)!r}, {float(end)!r})", field
+        )

@@ -42,9 +42,7 @@ def _radius(radius: object) -> float:
     return value
 
 
-def plane_frame(
-    normal: ArrayLike, reference: ArrayLike | None = None
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+def plane_frame(normal: ArrayLike, reference: ArrayLike | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Right-handed orthonormal ``(x, y, z)`` with ``z`` along ``normal``.
 
     ``x`` is ``reference`` made orthogonal to ``normal``; by default the world
@@ -132,12 +130,18 @@ def arc(
     sweep = theta1 - theta0
     slack = 1e-12 * 2 * pi
     if not 0 < sweep <= 2 * pi + slack:
-        raise ParameterError(
-            f"end_angle - start_angle must be in (0, 2 pi], got {sweep!r}", "end_angle"
-        )
+        raise ParameterError(f"end_angle - start_angle must be in (0, 2 pi], got {sweep!r}", "end_angle")
     sweep = min(sweep, 2 * pi)
     quarter = pi / 2
-    pieces = 1 if sweep <= quarter + slack else 2 if sweep <= 2 * quarter + slack else 3 if sweep <= 3 * quarter + slack else 4
+    pieces = (
+        1
+        if sweep <= quarter + slack
+        else 2
+        if sweep <= 2 * quarter + slack
+        else 3
+        if sweep <= 3 * quarter + slack
+        else 4
+    )
     x, y = _frame(c, normal, reference)
     step = sweep / pieces
     w1 = cos(step / 2)
@@ -180,7 +184,7 @@ def join_bezier(pieces: Sequence[ArrayLike | BSplineCurve]) -> BSplineCurve:
             polygons.append(np.array(piece.control_points))
             weight_rows.append(None if piece.weights is None else np.array(piece.weights))
         elif isinstance(piece, dict):
-            polygons.append(check_control_points(piece.get("control_points"), f"pieces[{k}].control_points"))
+            polygons.append(check_control_points(piece.get("control_points", []), f"pieces[{k}].control_points"))
             weight_rows.append(check_weights(piece.get("weights"), polygons[-1].shape[0], f"pieces[{k}].weights"))
         else:
             polygons.append(check_control_points(piece, f"pieces[{k}]"))
@@ -203,7 +207,8 @@ def join_bezier(pieces: Sequence[ArrayLike | BSplineCurve]) -> BSplineCurve:
         gap = float(np.linalg.norm(polygons[k][0] - polygons[k - 1][-1]))
         if gap > JOIN_RTOL * extent:
             raise ControlPointsError(
-                f"pieces[{k}] starts {gap:.3g} away from where pieces[{k - 1}] ends; consecutive pieces must share an end point",
+                f"pieces[{k}] starts {gap:.3g} away from where pieces[{k - 1}] ends; "
+                "consecutive pieces must share an end point",
                 f"pieces[{k}]",
             )
         scaled = weights_list[k] * (weights[-1][-1] / weights_list[k][0])
