@@ -28,10 +28,13 @@ from .errors import (
 )
 from .fit import (
     Approximation,
+    SurfaceApproximation,
     approximate,
+    approximate_surface,
     approximation_knots,
     averaging_knots,
     interpolate,
+    interpolate_surface,
     parametrize,
 )
 from .knots import (
@@ -41,20 +44,38 @@ from .knots import (
     open_uniform_knots,
     uniform_knots,
 )
-from .primitives import arc, circle, join_bezier, plane_frame
+from .primitives import (
+    arc,
+    circle,
+    cone,
+    cylinder,
+    extrude,
+    join_bezier,
+    loft,
+    make_compatible,
+    plane_frame,
+    revolve,
+    ruled,
+    sphere,
+    torus,
+)
+from .surface import BSplineSurface
+from .tessellate import Mesh, Polyline, tessellate_curve, tessellate_surface, tessellate_surfaces
 from .tolerances import MAX_DEGREE
 
 __version__ = "0.1.0"
 
 
-def from_dict(data: Any) -> BSplineCurve:
-    """Geometry from its wire format (``{"type": "bspline_curve", ...}``)."""
+def from_dict(data: Any) -> BSplineCurve | BSplineSurface:
+    """Geometry from its wire format (``{"type": "bspline_curve" | "bspline_surface", ...}``)."""
     if not isinstance(data, dict):
         raise FormatError(f"geometry must be an object, got {type(data).__name__}", None)
     kind = data.get("type")
     if kind == "bspline_curve":
         return BSplineCurve.from_dict(data)
-    raise FormatError(f"type must be 'bspline_curve', got {kind!r}", "type")
+    if kind == "bspline_surface":
+        return BSplineSurface.from_dict(data)
+    raise FormatError(f"type must be 'bspline_curve' or 'bspline_surface', got {kind!r}", "type")
 
 
 def warmup() -> None:
@@ -68,6 +89,7 @@ __all__ = [
     "MAX_DEGREE",
     "Approximation",
     "BSplineCurve",
+    "BSplineSurface",
     "ControlPointsError",
     "DegreeError",
     "FitError",
@@ -75,9 +97,13 @@ __all__ = [
     "GeometryError",
     "KnotRemovalError",
     "KnotVectorError",
+    "Mesh",
     "ParameterError",
+    "Polyline",
+    "SurfaceApproximation",
     "WeightsError",
     "approximate",
+    "approximate_surface",
     "approximation_knots",
     "arc",
     "averaging_knots",
@@ -86,17 +112,30 @@ __all__ = [
     "basis_matrix",
     "check_knots",
     "circle",
+    "cone",
+    "cylinder",
     "de_boor",
     "design_matrix",
     "distinct_knots",
+    "extrude",
     "find_span",
     "from_dict",
     "interpolate",
+    "interpolate_surface",
     "join_bezier",
     "knots_from_multiplicities",
+    "loft",
+    "make_compatible",
     "open_uniform_knots",
     "parametrize",
     "plane_frame",
+    "revolve",
+    "ruled",
+    "sphere",
+    "tessellate_curve",
+    "tessellate_surface",
+    "tessellate_surfaces",
+    "torus",
     "uniform_knots",
     "warmup",
 ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 from math import comb
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,7 +20,17 @@ from .errors import (
     WeightsError,
 )
 from .knots import check_degree, check_knots, is_clamped, knot_tolerance
-from .tolerances import MAX_DEGREE, PARALLEL_MIN_POINTS, REMOVE_KNOT_TOLERANCE
+from .tolerances import (
+    MAX_COORDINATE,
+    MAX_DEGREE,
+    MAX_WEIGHT,
+    MIN_WEIGHT,
+    PARALLEL_MIN_POINTS,
+    REMOVE_KNOT_TOLERANCE,
+)
+
+if TYPE_CHECKING:
+    from .tessellate import Polyline
 
 FloatArray = NDArray[np.float64]
 
@@ -49,6 +59,12 @@ def check_control_points(points: ArrayLike, field: str = "control_points") -> Fl
         bad = np.argwhere(~finite)
         i, d = (int(v) for v in bad[0])
         raise ControlPointsError(f"{field}[{i}][{d}] must be finite, got {array[i, d]}", f"{field}[{i}][{d}]")
+    if array.size and np.max(np.abs(array)) > MAX_COORDINATE:
+        i, d = (int(v) for v in np.argwhere(np.abs(array) > MAX_COORDINATE)[0])
+        raise ControlPointsError(
+            f"{field}[{i}][{d}]={float(array[i, d])!r} is beyond the largest coordinate {MAX_COORDINATE:g}",
+            f"{field}[{i}][{d}]",
+        )
     return array
 
 
@@ -66,6 +82,12 @@ def check_weights(weights: ArrayLike | None, count: int, field: str = "weights")
     if bad.size:
         i = int(bad[0])
         raise WeightsError(f"{field}[{i}] must be finite and positive, got {array[i]}", f"{field}[{i}]")
+    bad = np.flatnonzero((array < MIN_WEIGHT) | (array > MAX_WEIGHT))
+    if bad.size:
+        i = int(bad[0])
+        raise WeightsError(
+            f"{field}[{i}]={float(array[i])!r} is outside [{MIN_WEIGHT:g}, {MAX_WEIGHT:g}]", f"{field}[{i}]"
+        )
     return array
 
 
@@ -424,6 +446,12 @@ class BSplineCurve:
         value = modify.snap_to_knot(self.knots, value)
         modify.check_inside(self.knots, self.degree, self.n_control - 1, value, field)
         return value
+
+    def tessellate(self, tolerance: float) -> Polyline:
+        """An adaptive polyline within ``tolerance`` of the curve (see :func:`geometry.tessellate.tessellate_curve`)."""
+        from .tessellate import tessellate_curve
+
+        return tessellate_curve(self, tolerance)
 
     # -- wire format -------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -23,6 +23,7 @@ from . import _kernels
 from .curve import BSplineCurve, check_control_points
 from .errors import FitError
 from .knots import check_degree
+from .surface import BSplineSurface, check_surface_points
 from .tolerances import POINT_RTOL
 
 FloatArray = NDArray[np.float64]
@@ -366,3 +367,209 @@ def approximate(
     curve = BSplineCurve._from_valid(p, knots, control, None)
     distances = np.linalg.norm(curve.evaluate(u) - q, axis=1)
     return Approximation(curve, u, float(distances.max()), float(distances.mean()))
+
+
+# -- surfaces ------------------------------------------------------------------
+
+
+def _collocation_solve(
+    parameters: FloatArray, knots: FloatArray, degree: int, data: FloatArray, field: str
+) -> FloatArray:
+    """Control points ``P`` with ``sum_j N_j(parameters[k]) P_j = data[k]`` (banded LU, no pivoting needed).
+
+    ``data`` is ``(n + 1, columns)``: every column is solved with the one factorization.
+    """
+    p = degree
+    n = parameters.size - 1
+    rows = np.arange(n + 1, dtype=np.int64)
+    u = np.ascontiguousarray(parameters)
+    for band in (max(p - 1, 0), p):
+        abt = np.zeros((n + 1, 3 * band + 1))
+        offset = 2 * band
+        bad = _kernels.collocation_banded(knots, p, n, u, rows, abt, offset)
+        if bad < 0:
+            break
+    else:
+        raise FitError(f"{field}: the collocation system is not banded for these parameters", field)
+    rhs = np.asfortranarray(data, dtype=np.float64).copy(order="F")
+    _, _, control, info = _gbsv(band, band, abt.T, rhs, overwrite_ab=True, overwrite_b=True)
+    if info != 0 or not np.all(np.isfinite(control)):
+        raise FitError(f"{field}: the interpolation system is singular for these parameters", field)
+    return np.ascontiguousarray(control)
+
+
+def _grid_parameters(grid: FloatArray, method: str, axis: int, field: str) -> FloatArray:
+    """Parameters of the grid's lines along ``axis``, averaged over the other direction (The NURBS Book eq. 9.18).
+
+    Lines of zero length (a pole: every point of the line the same) do not vote.
+    """
+    q = np.moveaxis(grid, axis, 0)  # (m + 1, other, dim)
+    m = q.shape[0] - 1
+    if method == "uniform":
+        return np.linspace(0.0, 1.0, m + 1)
+    steps = np.linalg.norm(np.diff(q, axis=0), axis=2)  # (m, other)
+    if method == "centripetal":
+        steps = np.sqrt(steps)
+    totals = steps.sum(axis=0)
+    extent = float(np.max(np.ptp(grid.reshape(-1, grid.shape[2]), axis=0)))
+    voting = totals > POINT_RTOL * max(extent, 1e-300)
+    if not np.any(voting):
+        raise FitError(f"{field}: every line of points in this direction has zero length", field)
+    cumulative = np.concatenate((np.zeros((1, int(voting.sum()))), np.cumsum(steps[:, voting], axis=0)))
+    parameters = np.mean(cumulative / totals[voting], axis=1)
+    parameters[0] = 0.0
+    parameters[-1] = 1.0
+    short = np.flatnonzero(np.diff(parameters) <= POINT_RTOL)
+    if short.size:
+        i = int(short[0]) + 1
+        which = f"{field}[{i}]" if axis == 0 else f"{field}[:][{i}]"
+        raise FitError(f"{which} repeats the line of points before it; {method} parameters need distinct lines", which)
+    return parameters
+
+
+def _check_grid(grid_points: ArrayLike, degree_u: int, degree_v: int) -> tuple[FloatArray, int, int]:
+    grid = check_surface_points(grid_points, "grid_points")
+    pu = check_degree(degree_u, "degree_u")
+    pv = check_degree(degree_v, "degree_v")
+    for name, count, degree in (("u", grid.shape[0], pu), ("v", grid.shape[1], pv)):
+        if count < degree + 1:
+            raise FitError(
+                f"grid_points: degree_{name} = {degree} needs at least {degree + 1} points in the {name} "
+                f"direction, got {count}",
+                "grid_points",
+            )
+    return grid, pu, pv
+
+
+def interpolate_surface(
+    grid_points: ArrayLike, degree_u: int = 3, degree_v: int = 3, parametrization: str = "chord"
+) -> BSplineSurface:
+    """The B-spline surface through every point of a grid (global interpolation, The NURBS Book A9.4).
+
+    Parameters by eq. 9.18 (each direction's parameters averaged over the
+    grid's lines), knots by averaging (eq. 9.8), then one banded collocation
+    solve per direction with all lines as right-hand sides.
+
+    Parameters
+    ----------
+    grid_points : (m_u + 1, m_v + 1, dim)
+    degree_u, degree_v : int
+    parametrization : "uniform" | "chord" | "centripetal"
+
+    Returns
+    -------
+    BSplineSurface
+        Clamped on ``[0, 1] x [0, 1]``; ``S(ubar_k, vbar_l) = grid_points[k][l]``.
+    """
+    method = _check_method(parametrization)
+    grid, pu, pv = _check_grid(grid_points, degree_u, degree_v)
+    mu, mv, dim = grid.shape
+    ubar = _grid_parameters(grid, method, 0, "grid_points")
+    vbar = _grid_parameters(grid, method, 1, "grid_points")
+    knots_u = _averaging_sites(ubar, pu)
+    knots_v = _averaging_sites(vbar, pv)
+    rows = _collocation_solve(ubar, knots_u, pu, grid.reshape(mu, mv * dim), "grid_points")
+    columns = rows.reshape(mu, mv, dim).transpose(1, 0, 2).reshape(mv, mu * dim)
+    net = _collocation_solve(vbar, knots_v, pv, columns, "grid_points").reshape(mv, mu, dim).transpose(1, 0, 2)
+    return BSplineSurface._from_valid(pu, pv, knots_u, knots_v, net, None)
+
+
+def _least_squares_fixed_ends(
+    parameters: FloatArray, knots: FloatArray, degree: int, n_control: int, data: FloatArray, field: str
+) -> FloatArray:
+    """Least-squares control points of every column of ``data`` with the first and last points kept (9.4.1)."""
+    p = degree
+    m = data.shape[0] - 1
+    n = n_control - 1
+    columns = data.shape[1]
+    ab = np.zeros((p + 1, n + 1))
+    rhs = np.zeros((n + 1, columns))
+    _kernels.normal_equations_banded(
+        knots, p, n, np.ascontiguousarray(parameters), np.ones(m + 1), np.ascontiguousarray(data), ab, rhs
+    )
+    control = np.empty((n + 1, columns))
+    control[0] = data[0]
+    control[n] = data[m]
+    if n >= 2:
+        interior_rhs = rhs[1:n].copy()
+        for r in range(1, p + 1):
+            if r <= n - 1:
+                interior_rhs[r - 1] -= ab[p - r, r] * data[0]
+            if n - r >= 1:
+                interior_rhs[n - r - 1] -= ab[p - r, n] * data[m]
+        interior = np.ascontiguousarray(ab[:, 1:n])
+        try:
+            control[1:n] = scipy.linalg.solveh_banded(interior, interior_rhs, check_finite=False)
+        except np.linalg.LinAlgError as exc:
+            raise FitError(f"{field}: the least-squares system is singular ({exc})", field) from None
+    return control
+
+
+@dataclass(frozen=True)
+class SurfaceApproximation:
+    """A least-squares surface and how far the grid lies from it.
+
+    ``max_error`` and ``mean_error`` are distances ``|Q_kl - S(ubar_k, vbar_l)|``.
+    """
+
+    surface: BSplineSurface
+    parameters_u: FloatArray
+    parameters_v: FloatArray
+    max_error: float
+    mean_error: float
+
+
+def _check_count(value: object, degree: int, points: int, field: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise FitError(f"{field} must be an integer, got {value!r}", field)
+    if not degree + 1 <= value <= points:
+        raise FitError(
+            f"{field} must be between degree + 1 = {degree + 1} and the number of points {points}, got {value}",
+            field,
+        )
+    return int(value)
+
+
+def approximate_surface(
+    grid_points: ArrayLike,
+    degree_u: int = 3,
+    degree_v: int = 3,
+    n_control_u: int | None = None,
+    n_control_v: int | None = None,
+    parametrization: str = "chord",
+) -> SurfaceApproximation:
+    """Least-squares B-spline surface of a grid of points (The NURBS Book 9.4.1 applied per direction).
+
+    Parameters by eq. 9.18, knots by eq. 9.68-9.69 in each direction. Every
+    grid line along u is fitted with its end points kept (the curve fit of
+    :func:`approximate`), then every resulting line of control points along
+    v. The four corner points are interpolated; with as many control points
+    as points the fit interpolates the grid, and data on a surface of the same
+    degrees and knots is reproduced exactly.
+
+    Parameters
+    ----------
+    grid_points : (m_u + 1, m_v + 1, dim)
+    degree_u, degree_v : int
+    n_control_u, n_control_v : int
+        Between ``degree + 1`` and the number of points in that direction.
+    parametrization : "uniform" | "chord" | "centripetal"
+    """
+    method = _check_method(parametrization)
+    grid, pu, pv = _check_grid(grid_points, degree_u, degree_v)
+    mu, mv, dim = grid.shape
+    if n_control_u is None or n_control_v is None:
+        missing = "n_control_u" if n_control_u is None else "n_control_v"
+        raise FitError(f"{missing} is required", missing)
+    cu = _check_count(n_control_u, pu, mu, "n_control_u")
+    cv = _check_count(n_control_v, pv, mv, "n_control_v")
+    ubar = _grid_parameters(grid, method, 0, "grid_points")
+    vbar = _grid_parameters(grid, method, 1, "grid_points")
+    knots_u = approximation_knots(ubar, pu, cu)
+    knots_v = approximation_knots(vbar, pv, cv)
+    rows = _least_squares_fixed_ends(ubar, knots_u, pu, cu, grid.reshape(mu, mv * dim), "grid_points")
+    columns = rows.reshape(cu, mv, dim).transpose(1, 0, 2).reshape(mv, cu * dim)
+    net = _least_squares_fixed_ends(vbar, knots_v, pv, cv, columns, "grid_points")
+    surface = BSplineSurface._from_valid(pu, pv, knots_u, knots_v, net.reshape(cv, cu, dim).transpose(1, 0, 2), None)
+    distances = np.linalg.norm(surface.evaluate_grid(ubar, vbar) - grid, axis=2)
+    return SurfaceApproximation(surface, ubar, vbar, float(distances.max()), float(distances.mean()))

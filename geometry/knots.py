@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import DegreeError, KnotVectorError
-from .tolerances import KNOT_RTOL, MAX_DEGREE
+from .tolerances import KNOT_RTOL, MAX_COORDINATE, MAX_DEGREE
 
 FloatArray = NDArray[np.float64]
 
@@ -61,6 +61,12 @@ def check_knots(knots: ArrayLike, degree: int, n_control: int, field: str = "kno
     if bad.size:
         i = int(bad[0])
         raise KnotVectorError(f"{field}[{i}] must be finite, got {array[i]}", f"{field}[{i}]")
+    huge = np.flatnonzero(np.abs(array) > MAX_COORDINATE)
+    if huge.size:
+        i = int(huge[0])
+        raise KnotVectorError(
+            f"{field}[{i}]={float(array[i])!r} is beyond the largest knot value {MAX_COORDINATE:g}", f"{field}[{i}]"
+        )
     drops = np.flatnonzero(np.diff(array) < 0)
     if drops.size:
         i = int(drops[0]) + 1

@@ -35,3 +35,58 @@ REMOVE_KNOT_TOLERANCE = 1e-9
 #: Parameter counts at or above this run on all cores; smaller batches stay
 #: on the calling thread, where the thread start-up would cost more than it saves.
 PARALLEL_MIN_POINTS = 20_000
+
+#: A first partial derivative shorter than ``DEGENERATE_RTOL`` times the
+#: control net's extent over the domain's length counts as zero: the point is
+#: degenerate (a pole, where a boundary row of the net collapses to one point)
+#: and :meth:`BSplineSurface.normal` takes the limit normal instead of
+#: ``S_u x S_v``. Far above rounding (1e-16) and far below any real speed.
+DEGENERATE_RTOL = 1e-10
+
+#: A revolved profile's control point closer than ``AXIS_RTOL`` times the
+#: profile's extent to the axis lies on the axis (its row of the net collapses
+#: to one point, a pole); a profile point farther than that on the far side of
+#: the axis means the profile crosses it, which ``revolve`` refuses.
+AXIS_RTOL = 1e-9
+
+#: Two boundary rows of a control net (or two faces' boundary curves) closer
+#: than ``SEAM_RTOL`` times the net's extent are one curve: the tessellator
+#: shares their vertices (a seam, or an edge between faces) and a row whose
+#: points all agree to this is a pole.
+SEAM_RTOL = 1e-9
+
+#: The smallest tessellation tolerance accepted, relative to the surface's
+#: extent: below it rounding in the evaluation (about 1e-15 of the extent)
+#: would be a visible part of the measured deviation.
+MIN_TESSELLATION_RTOL = 1e-9
+
+#: Most triangles (or polyline segments) one tessellation may produce; a
+#: request that would need more is refused before the memory is spent.
+MAX_TESSELLATION_TRIANGLES = 20_000_000
+
+#: Surface area and enclosed volume by quadrature stop doubling the Gauss
+#: nodes when two successive results agree to this, relative.
+QUADRATURE_RTOL = 1e-13
+
+#: Largest magnitude of a coordinate, knot or radius. Beyond it products in
+#: evaluation (``w * P``, knot differences, squared distances) could overflow
+#: to infinity and evaluation would return NaN; CAD data is many orders of
+#: magnitude inside it.
+MAX_COORDINATE = 1e100
+
+#: Weights must lie in ``[MIN_WEIGHT, MAX_WEIGHT]``, so homogeneous
+#: coordinates ``w * P`` stay finite and the rational quotient well defined.
+MIN_WEIGHT = 1e-100
+MAX_WEIGHT = 1e100
+
+#: A mesh triangle whose area is below ``(ZERO_AREA_RTOL * extent)^2`` covers
+#: nothing: it lies where the surface itself is degenerate (a patch of the net
+#: collapsed to a point or a curve, where rounding leaves slivers of 1e-21 of
+#: the extent squared) and is left out of the mesh. Real triangles at the
+#: finest tolerance accepted (``MIN_TESSELLATION_RTOL``) are some ten orders
+#: of magnitude larger, even the thin ones next to much finer neighbours.
+ZERO_AREA_RTOL = 1e-10
+
+#: A surface keeps a copy of itself cut into Bezier patches (faster to
+#: evaluate) unless that copy would take more than this many bytes.
+BEZIER_CACHE_BYTES = 32 * 1024 * 1024

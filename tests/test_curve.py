@@ -293,6 +293,15 @@ def test_wire_format_round_trip() -> None:
         ({"weights": [1, 1, 0, 1, 1]}, geometry.WeightsError, "weights[2]", "positive"),
         ({"weights": [1, 1, 1]}, geometry.WeightsError, "weights", "one value per control point (5)"),
         ({"weights": [1, 1, np.nan, 1, 1]}, geometry.WeightsError, "weights[2]", "finite"),
+        # products in evaluation would overflow to inf and give NaN: refused at the door
+        ({"weights": [1, 1e200, 1, 1, 1]}, geometry.WeightsError, "weights[1]", "outside [1e-100, 1e+100]"),
+        (
+            {"control_points": [[0, 0], [1, 1], [2, 1e300], [3, 1], [4, 4]]},
+            geometry.ControlPointsError,
+            "control_points[2][1]",
+            "beyond the largest coordinate",
+        ),
+        ({"knots": [0, 0, 0, 0.3, 0.6, 1e200, 1e200, 1e200]}, geometry.KnotVectorError, "knots[5]", "beyond"),
     ],
 )
 def test_bad_curves_are_refused(kwargs: dict, error: type, field: str, fragment: str) -> None:
