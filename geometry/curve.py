@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import threading
 from math import comb
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _kernels, modify
+from . import _kernels, _parallel, modify
 from .basis import _check_order, check_parameters
 from .errors import (
     ControlPointsError,
@@ -33,10 +32,6 @@ if TYPE_CHECKING:
     from .tessellate import Polyline
 
 FloatArray = NDArray[np.float64]
-
-# numba's default threading layer (workqueue) must not be entered by two
-# threads at once; a request thread that finds it busy evaluates serially.
-_parallel_lock = threading.Lock()
 
 
 def _readonly(array: FloatArray) -> FloatArray:
@@ -491,11 +486,11 @@ def evaluate_points(
     out: FloatArray,
 ) -> None:
     """Fill ``out`` with curve points at the valid parameters ``t`` (on all cores for large batches)."""
-    if t.size >= PARALLEL_MIN_POINTS and _parallel_lock.acquire(blocking=False):
+    if t.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
         try:
             _kernels.curve_points_parallel(knots, degree, cpts, table, rational, t, out)
         finally:
-            _parallel_lock.release()
+            _parallel.lock.release()
     else:
         _kernels.curve_points(knots, degree, cpts, table, rational, t, out)
 

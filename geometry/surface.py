@@ -9,14 +9,13 @@ whose control points are curves").
 
 from __future__ import annotations
 
-import threading
 from math import comb
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _kernels, _surface_kernels, modify
+from . import _kernels, _parallel, _surface_kernels, modify
 from .basis import _check_order, basis_functions, check_parameters
 from .curve import BSplineCurve, _check_times, _multiplicity_exact, _snap_runs
 from .errors import ControlPointsError, FormatError, KnotVectorError, ParameterError, WeightsError
@@ -37,10 +36,6 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 Direction = Literal["u", "v"]
-
-# numba's workqueue threading layer must not be entered by two threads at
-# once (see geometry.curve); a request that finds it busy runs serially.
-_parallel_lock = threading.Lock()
 
 
 def _readonly(array: FloatArray) -> FloatArray:
@@ -370,11 +365,11 @@ class BSplineSurface:
         patches = self._bezier_patches
         if patches:
             bezier_args = (*patches, self.is_rational, u, v, out)
-            if u.size >= PARALLEL_MIN_POINTS and _parallel_lock.acquire(blocking=False):
+            if u.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
                 try:
                     _surface_kernels.bezier_points_parallel(*bezier_args)
                 finally:
-                    _parallel_lock.release()
+                    _parallel.lock.release()
             else:
                 _surface_kernels.bezier_points(*bezier_args)
             return
@@ -392,11 +387,11 @@ class BSplineSurface:
             v,
             out,
         )
-        if u.size >= PARALLEL_MIN_POINTS and _parallel_lock.acquire(blocking=False):
+        if u.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
             try:
                 _surface_kernels.surface_points_parallel(*args)
             finally:
-                _parallel_lock.release()
+                _parallel.lock.release()
         else:
             _surface_kernels.surface_points(*args)
 
@@ -429,11 +424,11 @@ class BSplineSurface:
         _kernels.basis_table(self.knots_v, pv, self.n_control_v - 1, np.ascontiguousarray(gv), spans_v, basis_v)
         out = np.empty((gu.size, gv.size, self.dim))
         args = (pu, pv, self._cpts, self.is_rational, spans_u, basis_u, spans_v, basis_v, out)
-        if gu.size * gv.size >= PARALLEL_MIN_POINTS and gu.size > 1 and _parallel_lock.acquire(blocking=False):
+        if gu.size * gv.size >= PARALLEL_MIN_POINTS and gu.size > 1 and _parallel.lock.acquire(blocking=False):
             try:
                 _surface_kernels.surface_grid_parallel(*args)
             finally:
-                _parallel_lock.release()
+                _parallel.lock.release()
         else:
             _surface_kernels.surface_grid(*args)
         return out
@@ -482,11 +477,11 @@ class BSplineSurface:
             order,
             flat,
         )
-        if u.size >= PARALLEL_MIN_POINTS and _parallel_lock.acquire(blocking=False):
+        if u.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
             try:
                 _surface_kernels.surface_low_derivatives_parallel(*args)
             finally:
-                _parallel_lock.release()
+                _parallel.lock.release()
         else:
             _surface_kernels.surface_low_derivatives(*args)
         out = np.zeros((order + 1, order + 1, u.size, self.dim))

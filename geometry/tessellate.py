@@ -48,11 +48,10 @@ import scipy.sparse
 import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
-from . import _surface_kernels
+from . import _parallel, _surface_kernels
 from .curve import BSplineCurve
 from .errors import ControlPointsError, GeometryError, ParameterError
 from .surface import BSplineSurface
-from .surface import _parallel_lock as _surface_parallel_lock
 from .tolerances import (
     MAX_TESSELLATION_TRIANGLES,
     MIN_TESSELLATION_RTOL,
@@ -949,11 +948,11 @@ def _deviations(surface: BSplineSurface, corners: FloatArray, corner_uv: FloatAr
             _surface_kernels.triangle_deviations_parallel,
             (*net, *measured),
         )
-    if out.size * SAMPLES.shape[0] >= PARALLEL_MIN_POINTS and _surface_parallel_lock.acquire(blocking=False):
+    if out.size * SAMPLES.shape[0] >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
         try:
             parallel(*args)
         finally:
-            _surface_parallel_lock.release()
+            _parallel.lock.release()
     else:
         serial(*args)
     return out
