@@ -28,6 +28,7 @@ from .tolerances import (
     MAX_WEIGHT,
     MIN_WEIGHT,
     PARALLEL_MIN_POINTS,
+    POINT_RTOL,
     QUADRATURE_RTOL,
 )
 
@@ -66,6 +67,24 @@ def check_surface_points(points: ArrayLike, field: str = "control_points") -> Fl
             f"{where}={float(array[i, j, d])!r} is beyond the largest coordinate {MAX_COORDINATE:g}", where
         )
     return np.ascontiguousarray(array)
+
+
+def _check_spans_an_area(points: FloatArray, field: str = "control_points") -> None:
+    """Refuse a net (of 2 or more dimensions) whose points are all on one line or at one point.
+
+    Every point of the surface is an affine combination of the control
+    points, so such a surface has no area: no normal anywhere, no triangle
+    to mesh, no face OpenCascade would call valid. (A pole, one collapsed
+    row, is fine: the rest of the net spans a plane.)
+    """
+    if points.shape[2] < 2:
+        return
+    flat = points.reshape(-1, points.shape[2])
+    centered = flat - flat.mean(axis=0)
+    singular = np.linalg.svd(centered, compute_uv=False)
+    if singular[0] == 0.0 or singular[1] <= POINT_RTOL * singular[0]:
+        shape = "one point" if singular[0] == 0.0 else "one line"
+        raise ControlPointsError(f"{field}: all control points lie on {shape}; the surface has no area", field)
 
 
 def check_surface_weights(
@@ -200,6 +219,7 @@ class BSplineSurface:
         ku = check_knots(knots_u, pu, points.shape[0], "knots_u")
         kv = check_knots(knots_v, pv, points.shape[1], "knots_v")
         w = check_surface_weights(weights, (points.shape[0], points.shape[1]))
+        _check_spans_an_area(points)
         self._set(pu, pv, _snap_runs(ku), _snap_runs(kv), points, w)
 
     @classmethod

@@ -13,7 +13,7 @@ import importlib
 from collections.abc import Sequence
 
 #: Modules that define subcommands; each has ``register(subparsers)``.
-COMMAND_MODULES = ("service.commands.exchange", "service.commands.server")
+COMMAND_MODULES = ("service.commands.exchange", "service.commands.server", "service.commands.worker")
 
 
 def build_parser() -> argparse.ArgumentParser:

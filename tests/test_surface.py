@@ -311,9 +311,27 @@ def test_bad_operations_are_refused() -> None:
         surface.derivatives(0.5, 0.5, -1)
     with pytest.raises(geometry.ParameterError):
         surface.evaluate_grid(np.zeros((2, 2)), [0.5])
-    flat = BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], np.zeros((2, 2, 2)))
+    flat = BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], [[[0, 0], [0, 1]], [[1, 0], [1, 1]]])
     with pytest.raises(geometry.ControlPointsError):
         flat.normal(0.5, 0.5)
+
+
+@pytest.mark.parametrize(
+    ("net", "shape"),
+    [
+        (np.zeros((2, 3, 3)), "one point"),
+        (np.array([[[0, 0, 0], [1, 1, 1]], [[2, 2, 2], [3, 3, 3]]], dtype=float), "one line"),
+    ],
+)
+def test_a_net_without_area_is_refused(net: np.ndarray, shape: str) -> None:
+    # every surface point is an affine combination of the control points: no area, no normal, nothing to mesh
+    knots_v = [0, 0, 1, 1] if net.shape[1] == 2 else [0, 0, 0.5, 1, 1]
+    with pytest.raises(geometry.ControlPointsError, match=f"lie on {shape}") as info:
+        BSplineSurface(1, 1, [0, 0, 1, 1], knots_v, net)
+    assert info.value.field == "control_points"
+    # a pole (one collapsed row) is fine
+    pole = np.array([[[0, 0, 0], [0, 0, 0]], [[1, 0, 0], [0, 1, 0]]], dtype=float)
+    BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], pole)
 
 
 def test_parameters_within_rounding_of_the_domain_are_clamped() -> None:

@@ -1,0 +1,137 @@
+"""From request schemas to kernel objects, with limits checked first and errors pointing at fields."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from geometry import BSplineCurve, GeometryError
+from service.errors import APIError, field_error, join_field, limit_exceeded
+from service.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
+from service.settings import Settings
+
+
+def check_count(field: str, what: str, count: int, limit: int) -> None:
+    """422 ``limit_exceeded`` when ``count`` is above ``limit``."""
+    if count > limit:
+        raise limit_exceeded(field, what, count, limit)
+
+
+def curve_from(schema: CurveSchema, prefix: str, settings: Settings) -> BSplineCurve:
+    """The kernel curve of a request field (its control points counted against the limit first)."""
+    check_count(f"{prefix}.control_points", "control points", len(schema.control_points), settings.max_control_points)
+    try:
+        return BSplineCurve(schema.degree, schema.knots, schema.control_points, schema.weights)
+    except GeometryError as exc:
+        raise field_error(exc, prefix) from None
+
+
+def surface_count(schema: SurfaceSchema) -> int:
+    return sum(len(row) for row in schema.control_points)
+
+
+def surface_from(schema: SurfaceSchema, prefix: str, settings: Settings) -> Any:
+    """The kernel surface of a request field."""
+    check_count(f"{prefix}.control_points", "control points", surface_count(schema), settings.max_control_points)
+    from geometry.surface import BSplineSurface
+
+    try:
+        return BSplineSurface.from_dict(schema.model_dump())
+    except GeometryError as exc:
+        raise field_error(exc, prefix) from None
+
+
+def check_geometry_limits(schema: Any, prefix: str | None, settings: Settings) -> None:
+    """Control-point limits of every curve and surface in a geometry field."""
+    where = join_field(prefix, "control_points") or "control_points"
+    if isinstance(schema, CurveSchema):
+        check_count(where, "control points", len(schema.control_points), settings.max_control_points)
+    elif isinstance(schema, SurfaceSchema):
+        check_count(where, "control points", surface_count(schema), settings.max_control_points)
+    elif isinstance(schema, ModelGeometrySchema):
+        for i, face in enumerate(schema.faces):
+            check_geometry_limits(face, join_field(prefix, f"faces[{i}]"), settings)
+        for i, curve in enumerate(schema.curves):
+            check_geometry_limits(curve, join_field(prefix, f"curves[{i}]"), settings)
+        total = sum(surface_count(f) for f in schema.faces) + sum(len(c.control_points) for c in schema.curves)
+        check_count(prefix or "faces", "control points in all", total, settings.max_control_points)
+
+
+def model_from(data: dict[str, Any], prefix: str) -> Any:
+    """``service.model.model_from_json`` with its errors (model or kernel) pointing into the request."""
+    from service.model import ModelError, model_from_json
+
+    try:
+        return model_from_json(data)
+    except (ModelError, GeometryError) as exc:
+        raise field_error(exc, prefix) from None
+
+
+def finite_rows(array: np.ndarray, what: str) -> np.ndarray:
+    """The array, C-contiguous float64 for the JSON writer, after checking it is finite.
+
+    A degenerate NURBS (weights summing to zero somewhere) can divide by zero; that is a 422, never a
+    ``null`` in the response.
+    """
+    if not np.all(np.isfinite(array)):
+        raise APIError(422, "non_finite_result", f"{what} has non-finite values (the geometry is degenerate there)")
+    return np.ascontiguousarray(array, dtype=np.float64)
+
+
+def estimate_triangles(surface: Any, tolerance: float) -> int:
+    """Rough count of triangles a mesh within ``tolerance`` needs, from the control net alone.
+
+    A span whose control polygon has second difference ``D`` deviates from its
+    chord by about ``D / 8``; cutting it into ``k`` pieces divides that by
+    ``k**2``, so each direction needs about ``sqrt(D / (8 tolerance))`` pieces
+    per control span (and ``sqrt(D_uv / (4 tolerance))`` for the twist of
+    bilinear cells). On circles this errs high by about 1.5x; it exists to
+    refuse requests that would need billions of triangles before any work
+    starts, not to predict the mesh.
+    """
+    net = np.asarray(surface.control_points, dtype=np.float64)
+    nu, nv = net.shape[:2]
+
+    def largest(diff: np.ndarray) -> float:
+        return float(np.max(np.linalg.norm(diff, axis=-1))) if diff.size else 0.0
+
+    d_uu = largest(net[2:] - 2 * net[1:-1] + net[:-2]) if nu > 2 else 0.0
+    d_vv = largest(net[:, 2:] - 2 * net[:, 1:-1] + net[:, :-2]) if nv > 2 else 0.0
+    d_uv = largest(net[1:, 1:] - net[1:, :-1] - net[:-1, 1:] + net[:-1, :-1])
+    twist = np.sqrt(d_uv / (4 * tolerance))
+    per_u = max(1.0, float(np.sqrt(d_uu / (8 * tolerance))), float(twist))
+    per_v = max(1.0, float(np.sqrt(d_vv / (8 * tolerance))), float(twist))
+    return int(min(2.0 * (nu - 1) * per_u * (nv - 1) * per_v, 2.0**62))
+
+
+def check_triangle_budget(surfaces: list[Any], tolerance: float, budget: int, field: str = "tolerance") -> None:
+    """422 before meshing when the estimate (:func:`estimate_triangles`) exceeds the budget."""
+    estimate = sum(estimate_triangles(s, tolerance) for s in surfaces)
+    if estimate > budget:
+        raise APIError(
+            422,
+            "limit_exceeded",
+            f"{field}: a mesh within {tolerance:g} would need about {estimate} triangles, above the budget of "
+            f"{budget}; use a coarser tolerance",
+            field,
+        )
+
+
+def check_mesh_size(mesh: Any, budget: int, field: str = "tolerance") -> None:
+    count = int(np.asarray(mesh.triangles).shape[0])
+    if count > budget:
+        raise limit_exceeded(field, "triangles", count, budget)
+
+
+def params_error(exc: GeometryError, name: str = "params", kernel_names: tuple[str, ...] = ("t",)) -> APIError:
+    """A kernel parameter error (field ``t[3]``) as one about the request's ``params[3]``."""
+    field = getattr(exc, "field", None) or ""
+    message = getattr(exc, "message", None) or str(exc)
+    for kernel_name in kernel_names:
+        if field == kernel_name or field.startswith(kernel_name + "["):
+            field = name + field[len(kernel_name):]
+            if message.startswith(kernel_name):
+                message = name + message[len(kernel_name):]
+            break
+    return APIError(422, "invalid_geometry", message, field or name)

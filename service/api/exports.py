@@ -1,0 +1,207 @@
+"""``/v1/models/{id}/export/{format}`` and ``/v1/models/{id}/mesh``: files from models, cached by content.
+
+The export of a model in a format with given options is stored under a key
+made of the model digest, the format and the options that format uses
+(:func:`service.tasks.export_key`), so asking twice serves the stored file
+(``X-Knotwork-Cache: hit``, counted in ``knotwork_export_cache_hits_total``).
+Identical requests that arrive while the first is still exporting wait for
+it instead of exporting again. Exports run in a worker process
+(OpenCascade); JSON meshes of kernel models run in the server's thread pool.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import re
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query, Response
+from fastapi.responses import FileResponse
+from starlette.concurrency import run_in_threadpool
+
+from geometry import GeometryError
+from service import tasks
+from service.deps import RequestIdDep, Services, ServicesDep
+from service.errors import APIError, StrictJSONRoute, field_error
+from service.exchange import FORMATS, ExchangeError
+from service.schemas.common import error_responses
+from service.schemas.models import ExportFormat, ExportQuery, MeshQuery
+from service.storage import get_json, put_json
+
+from ._convert import check_mesh_size, check_triangle_budget
+from .kernel import mesh_to_json
+from .models import ModelId, require_meta
+
+router = APIRouter(
+    prefix="/v1/models",
+    tags=["exports"],
+    route_class=StrictJSONRoute,
+    responses=error_responses(404, 422, 502, 503, 504),
+)
+
+_BINARY = {"schema": {"type": "string", "format": "binary"}}
+_EXPORT_CONTENT = {info.media_type: _BINARY for info in FORMATS.values() if info.can_export}
+
+
+def _filename(name: str, extension: str) -> str:
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")[:100] or "model"
+    return f"{stem}{extension}"
+
+
+async def cached_export(
+    services: Services,
+    model_id: str,
+    fmt: str,
+    normalized: dict[str, Any],
+    request_id: str | None,
+    kind: str = "geometry",
+) -> tuple[dict[str, Any], bool]:
+    """The stored export's info (``key``, ``media_type``, ``extension``...), exporting first if needed; and hit?"""
+    key = tasks.export_key(model_id, fmt, normalized)
+    storage = services.storage
+    if storage.exists(key) and storage.exists(key + ".json"):
+        services.counters.increment("export_cache_hits")
+        return dict(get_json(storage, key + ".json")), True
+    pending = services.inflight.get(key)
+    if pending is None:
+        if FORMATS[fmt].mesh and kind == "geometry":
+            await run_in_threadpool(_check_export_budget, services, model_id, normalized)
+        services.counters.increment("export_cache_misses")
+        pending = asyncio.ensure_future(
+            services.run_task(
+                "export",
+                {"model_id": model_id, "format": fmt, "options": normalized},
+                field_prefix=None,
+                request_id=request_id,
+            )
+        )
+        services.inflight[key] = pending
+        pending.add_done_callback(lambda _: services.inflight.pop(key, None))
+    else:
+        services.counters.increment("export_inflight_joins")
+    info = await asyncio.shield(pending)
+    return dict(info), False
+
+
+def _check_export_budget(services: Services, model_id: str, normalized: dict[str, Any]) -> None:
+    """Refuse a mesh export of kernel faces that would need more triangles than the budget (before a worker runs)."""
+    model = tasks.load_model(services.storage, model_id)
+    if not model.faces:
+        return
+    tolerance = float(normalized.get("tolerance", 0.01))
+    if normalized.get("relative"):
+        nets = np.vstack([np.asarray(f.control_points).reshape(-1, f.dim) for f in model.faces])
+        tolerance *= float(np.linalg.norm(np.ptp(nets, axis=0))) or 1.0
+    check_triangle_budget(list(model.faces), tolerance, services.settings.max_triangles)
+
+
+def _file(services: Services, key: str, media_type: str, filename: str | None, hit: bool) -> Response:
+    headers = {
+        "X-Knotwork-Cache": "hit" if hit else "miss",
+        "Cache-Control": "private, max-age=3600",
+        "ETag": '"' + key.rsplit("/", 1)[-1].split(".", 1)[0] + '"',
+    }
+    path = services.storage.local_path(key)
+    if path is not None:
+        return FileResponse(path, media_type=media_type, filename=filename, headers=headers)
+    if filename is not None:
+        headers["Content-Disposition"] = f'attachment; filename="{filename}"'
+    return Response(services.storage.get_bytes(key), media_type=media_type, headers=headers)
+
+
+def normalized_options(fmt: str, options: dict[str, Any]) -> dict[str, Any]:
+    try:
+        return tasks.normalize_options(fmt, options)
+    except ExchangeError as exc:
+        raise field_error(exc, None, code="invalid_option") from None
+
+
+@router.get(
+    "/{model_id}/export/{format}",
+    operation_id="exportModel",
+    response_class=Response,
+    summary="Download a model as STEP, IGES, BREP, STL, glTF...",
+    responses={200: {"content": _EXPORT_CONTENT, "description": "The file, as an attachment."}},
+)
+async def export_model(
+    model_id: ModelId,
+    format: ExportFormat,
+    query: Annotated[ExportQuery, Query()],
+    services: ServicesDep,
+    request_id: RequestIdDep,
+) -> Response:
+    """The model in ``format``; options that the format does not use are ignored (and do not split the cache)."""
+    meta = require_meta(services.storage, model_id)
+    normalized = normalized_options(format, query.options())
+    info, hit = await cached_export(services, model_id, format, normalized, request_id, meta["kind"])
+    return _file(services, info["key"], info["media_type"], _filename(meta["name"], info["extension"]), hit)
+
+
+def _kernel_mesh(services: Services, model_id: str, tolerance: float, angular_tolerance: float) -> str:
+    """Tessellate a kernel model's faces here (pure numba) and store the mesh JSON; returns its key."""
+    from geometry.tessellate import tessellate_surfaces
+
+    storage = services.storage
+    key = tasks.mesh_key(model_id, tolerance, angular_tolerance, False)
+    if storage.exists(key):
+        services.counters.increment("mesh_cache_hits")
+        return key
+    model = tasks.load_model(storage, model_id)
+    if not model.faces:
+        raise APIError(422, "invalid_geometry", "the model has no faces to mesh (only curves)", "model_id")
+    budget = services.settings.max_triangles
+    check_triangle_budget(list(model.faces), tolerance, budget)
+    try:
+        mesh = tessellate_surfaces(list(model.faces), tolerance, angular_tolerance)
+    except GeometryError as exc:
+        raise field_error(exc, None) from None
+    check_mesh_size(mesh, budget)
+    put_json(storage, key, mesh_to_json(mesh))
+    return key
+
+
+@router.get(
+    "/{model_id}/mesh",
+    operation_id="meshModel",
+    response_class=Response,
+    summary="A model as a triangle mesh (JSON, STL or GLB)",
+    responses={
+        200: {
+            "content": {
+                "application/json": {"schema": {"$ref": "#/components/schemas/MeshResponse"}},
+                "model/stl": _BINARY,
+                "model/gltf-binary": _BINARY,
+            },
+            "description": "Mesh JSON (vertices, triangles, normals, uv), or the STL / GLB file.",
+        }
+    },
+)
+async def mesh_model(
+    model_id: ModelId,
+    query: Annotated[MeshQuery, Query()],
+    services: ServicesDep,
+    request_id: RequestIdDep,
+) -> Response:
+    """Triangulate within ``tolerance``; ``format=stl|glb`` is the same as the export of that format."""
+    meta = require_meta(services.storage, model_id)
+    if query.format != "json":
+        options = {"tolerance": query.tolerance, "angular_tolerance": query.angular_tolerance}
+        normalized = normalized_options(query.format, options)
+        info, hit = await cached_export(services, model_id, query.format, normalized, request_id, meta["kind"])
+        return _file(services, info["key"], info["media_type"], _filename(meta["name"], info["extension"]), hit)
+    if meta["kind"] == "geometry":
+        key = await run_in_threadpool(_kernel_mesh, services, model_id, query.tolerance, query.angular_tolerance)
+    else:
+        result = await services.run_task(
+            "mesh",
+            {
+                "model_id": model_id,
+                "tolerance": query.tolerance,
+                "angular_tolerance": query.angular_tolerance,
+                "max_triangles": services.settings.max_triangles,
+            },
+            request_id=request_id,
+        )
+        key = result["key"]
+    return _file(services, key, "application/json", None, False)

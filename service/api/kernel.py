@@ -1,0 +1,125 @@
+"""``/v1/tessellate`` (kernel, in the server's thread pool) and ``/v1/verify`` (OpenCascade, in a worker)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter
+
+from geometry import GeometryError
+from service.deps import RequestIdDep, ServicesDep, SettingsDep
+from service.errors import JSON, APIError, StrictJSONRoute, field_error
+from service.schemas.common import error_responses
+from service.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
+from service.schemas.surfaces import (
+    ExtrudeConstruction,
+    MeshResponse,
+    RevolveConstruction,
+    TessellateRequest,
+    VerifyRequest,
+    VerifyResponse,
+)
+
+from ._convert import (
+    check_count,
+    check_geometry_limits,
+    check_mesh_size,
+    check_triangle_budget,
+    curve_from,
+    finite_rows,
+    model_from,
+    surface_from,
+)
+
+router = APIRouter(tags=["kernel"], route_class=StrictJSONRoute, responses=error_responses(413, 422))
+
+
+def mesh_to_json(mesh: Any) -> dict[str, Any]:
+    """The mesh response body of a kernel ``Mesh``."""
+
+    def rows(name: str) -> Any:
+        value = getattr(mesh, name, None)
+        return None if value is None else np.asarray(value).tolist()
+
+    vertices = np.asarray(mesh.vertices)
+    triangles = np.asarray(mesh.triangles)
+    return {
+        "vertices": finite_rows(vertices, "the mesh"),
+        "triangles": triangles.tolist(),
+        "normals": rows("normals"),
+        "uv": rows("uv"),
+        "face_index": rows("face_index"),
+        "max_deviation": None if getattr(mesh, "max_deviation", None) is None else float(mesh.max_deviation),
+        "tolerance": None if getattr(mesh, "tolerance", None) is None else float(mesh.tolerance),
+        "vertex_count": int(vertices.shape[0]),
+        "triangle_count": int(triangles.shape[0]),
+    }
+
+
+@router.post(
+    "/v1/tessellate",
+    operation_id="tessellate",
+    response_model=MeshResponse,
+    summary="Triangulate surfaces within a tolerance",
+)
+def tessellate(body: TessellateRequest, settings: SettingsDep) -> JSON:
+    """A watertight-per-face triangle mesh within ``tolerance`` of each surface (Knotwork's tessellator)."""
+    from geometry.tessellate import tessellate_surfaces
+
+    check_geometry_limits(body.geometry, "geometry", settings)
+    if isinstance(body.geometry, CurveSchema):
+        raise APIError(
+            422,
+            "invalid_geometry",
+            "geometry: a curve has no surface to tessellate; send a surface or a model with faces",
+            "geometry.type",
+        )
+    if isinstance(body.geometry, SurfaceSchema):
+        faces = [surface_from(body.geometry, "geometry", settings)]
+    else:
+        assert isinstance(body.geometry, ModelGeometrySchema)
+        faces = list(model_from(body.geometry.model_dump(), "geometry").faces)
+        if not faces:
+            raise APIError(422, "invalid_geometry", "geometry: the model has no faces to tessellate", "geometry.faces")
+    check_triangle_budget(faces, body.tolerance, settings.max_triangles)
+    try:
+        mesh = tessellate_surfaces(faces, body.tolerance, body.angular_tolerance)
+    except GeometryError as exc:
+        raise field_error(exc, "geometry") from None
+    check_mesh_size(mesh, settings.max_triangles)
+    return JSON(mesh_to_json(mesh))
+
+
+def _check_verify_geometry(schema: Any, settings: Any) -> None:
+    """Limits, and the NURBS data checked here so errors name the field (constructions are checked by the worker)."""
+    if isinstance(schema, CurveSchema):
+        curve_from(schema, "geometry", settings)
+    elif isinstance(schema, SurfaceSchema):
+        surface_from(schema, "geometry", settings)
+    elif isinstance(schema, RevolveConstruction):
+        curve_from(schema.profile, "geometry.profile", settings)
+    elif isinstance(schema, ExtrudeConstruction):
+        curve_from(schema.curve, "geometry.curve", settings)
+
+
+@router.post(
+    "/v1/verify",
+    operation_id="verify",
+    response_model=VerifyResponse,
+    responses=error_responses(502, 503, 504),
+    summary="Cross-check geometry against OpenCascade",
+)
+async def verify(body: VerifyRequest, services: ServicesDep, request_id: RequestIdDep) -> JSON:
+    """Knotwork and OpenCascade evaluate the same geometry at ``samples`` parameters; the report compares them.
+
+    Runs in a worker process (OpenCascade).
+    """
+    settings = services.settings
+    check_count("samples", "samples", body.samples, settings.max_verify_samples)
+    _check_verify_geometry(body.geometry, settings)
+    geometry = body.geometry.model_dump(exclude_none=True)
+    report = await services.run_task(
+        "verify", {"geometry": geometry, "samples": body.samples}, field_prefix="geometry", request_id=request_id
+    )
+    return JSON(report)

@@ -1,0 +1,168 @@
+"""``/v1/models``: create, read and delete models (content-addressed by their digest)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Path, Response
+from fastapi.responses import FileResponse
+
+from service import tasks
+from service.deps import RequestIdDep, ServicesDep
+from service.errors import JSON, APIError, StrictJSONRoute
+from service.schemas.common import error_responses
+from service.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
+from service.schemas.models import MODEL_ID, CreateModelRequest, ModelResponse
+from service.storage import NotFound, Storage
+
+from ._convert import check_geometry_limits, curve_from, model_from, surface_from
+
+router = APIRouter(
+    prefix="/v1/models", tags=["models"], route_class=StrictJSONRoute, responses=error_responses(404, 422)
+)
+
+ModelId = Annotated[str, Path(pattern=MODEL_ID, description="sha256 hex digest of the model.")]
+
+
+def model_links(model_id: str) -> dict[str, str]:
+    base = f"/v1/models/{model_id}"
+    return {"self": base, "geometry": f"{base}/geometry", "export": f"{base}/export/{{format}}", "mesh": f"{base}/mesh"}
+
+
+def model_view(meta: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "id": meta["id"],
+        "name": meta["name"],
+        "kind": meta["kind"],
+        "faces": meta["faces"],
+        "curves": meta["curves"],
+        "color": meta.get("color"),
+        "created_at": meta["created_at"],
+        "report": meta.get("report", {}),
+        "links": model_links(meta["id"]),
+    }
+
+
+def require_meta(storage: Storage, model_id: str) -> dict[str, Any]:
+    try:
+        return tasks.load_meta(storage, model_id)
+    except NotFound:
+        raise APIError(404, "not_found", f"no model {model_id}", "model_id") from None
+
+
+def _control_box(model: Any) -> dict[str, Any]:
+    """Counts and the box around all control points (the geometry lies inside it: convex hull property)."""
+    nets = [np.asarray(f.control_points).reshape(-1, f.dim) for f in model.faces]
+    nets += [np.asarray(c.control_points) for c in model.curves]
+    report: dict[str, Any] = {
+        "faces": len(model.faces),
+        "curves": len(model.curves),
+        "control_points": int(sum(n.shape[0] for n in nets)),
+    }
+    if nets and len({n.shape[1] for n in nets}) == 1:
+        stacked = np.vstack(nets)
+        report["control_box"] = [stacked.min(axis=0).tolist(), stacked.max(axis=0).tolist()]
+    return report
+
+
+def _model_body(body: CreateModelRequest, services: ServicesDep) -> tuple[dict[str, Any], str | None]:
+    settings = services.settings
+    color = body.color
+    if body.geometry is not None:
+        if body.faces is not None or body.curves is not None:
+            raise APIError(422, "validation_error", "send either geometry or faces/curves, not both", "geometry")
+        geometry = body.geometry
+        check_geometry_limits(geometry, "geometry", settings)
+        if isinstance(geometry, ModelGeometrySchema):
+            data = geometry.model_dump()
+            if body.name is not None:
+                data["name"] = body.name
+            if color is not None:
+                data["color"] = color
+            return data, "geometry"
+        # Check the single curve or surface here, so errors say "geometry.knots[3]", not "curves[0].knots[3]".
+        if isinstance(geometry, CurveSchema):
+            curve_from(geometry, "geometry", settings)
+            parts = {"faces": [], "curves": [geometry.model_dump()]}
+        else:
+            assert isinstance(geometry, SurfaceSchema)
+            surface_from(geometry, "geometry", settings)
+            parts = {"faces": [geometry.model_dump()], "curves": []}
+        return {"type": "model", "name": body.name or "model", "color": color, "face_colors": [], **parts}, None
+    faces = body.faces or []
+    curves = body.curves or []
+    if not faces and not curves:
+        raise APIError(
+            422, "validation_error", "a model needs geometry, or at least one of faces and curves", "geometry"
+        )
+    check_geometry_limits(ModelGeometrySchema(type="model", faces=faces, curves=curves), None, settings)
+    return {
+        "type": "model",
+        "name": body.name or "model",
+        "color": color,
+        "face_colors": [],
+        "faces": [f.model_dump() for f in faces],
+        "curves": [c.model_dump() for c in curves],
+    }, None
+
+
+@router.post(
+    "",
+    operation_id="createModel",
+    status_code=201,
+    response_model=ModelResponse,
+    responses=error_responses(413),
+    summary="Store geometry as a model",
+)
+def create_model(body: CreateModelRequest, services: ServicesDep) -> JSON:
+    """Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id)."""
+    data, prefix = _model_body(body, services)
+    model = model_from(data, prefix or "")
+    meta = tasks.save_model(services.storage, model, _control_box(model), {"format": "json"})
+    location = f"/v1/models/{meta['id']}"
+    return JSON(model_view(meta), status_code=201, headers={"Location": location})
+
+
+@router.get("/{model_id}", operation_id="getModel", response_model=ModelResponse, summary="A model's summary")
+def get_model(model_id: ModelId, services: ServicesDep) -> JSON:
+    return JSON(model_view(require_meta(services.storage, model_id)))
+
+
+@router.get(
+    "/{model_id}/geometry",
+    operation_id="getModelGeometry",
+    summary="A model's kernel JSON",
+    responses={
+        200: {
+            "content": {"application/json": {"schema": {"type": "object"}}},
+            "description": 'The model as {"type": "model", "name", "faces", "curves", "color", '
+            '"face_colors"}; an imported B-rep becomes one NURBS face per face.',
+        },
+        **error_responses(502, 503, 504),
+    },
+)
+async def get_model_geometry(model_id: ModelId, services: ServicesDep, request_id: RequestIdDep) -> Response:
+    meta = require_meta(services.storage, model_id)
+    prefix = tasks.model_prefix(model_id)
+    if meta["kind"] == "geometry":
+        key = f"{prefix}/model.json"
+    else:
+        key = (await services.run_task("model_geometry", {"model_id": model_id}, request_id=request_id))["key"]
+    path = services.storage.local_path(key)
+    if path is not None:
+        return FileResponse(path, media_type="application/json")
+    return Response(services.storage.get_bytes(key), media_type="application/json")
+
+
+@router.delete(
+    "/{model_id}",
+    operation_id="deleteModel",
+    status_code=204,
+    summary="Delete a model and its exports",
+    response_class=Response,
+)
+def delete_model(model_id: ModelId, services: ServicesDep) -> Response:
+    require_meta(services.storage, model_id)
+    services.storage.delete_prefix(tasks.model_prefix(model_id))
+    return Response(status_code=204)

@@ -1,0 +1,216 @@
+"""The Knotwork REST application: ``create_app(settings) -> FastAPI``.
+
+One app instance owns its services (storage, worker pool, job runner,
+metrics) through ``app.state.services``; nothing is global, so tests build
+as many apps as they like. The lifespan starts the worker processes (in the
+background: ``/healthz`` says ``degraded`` until one is up) and the job
+runner, and stops both on shutdown.
+
+Middleware, outermost first: request id + access log + metrics, API key,
+body size limit. Routers are one list, :data:`ROUTERS`; adding a domain
+(the playground's ``plots`` router, issue 7) is one line there.
+"""
+
+from __future__ import annotations
+
+import hmac
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any, cast
+
+from fastapi import APIRouter, FastAPI
+from fastapi.openapi.utils import get_openapi
+from starlette.concurrency import run_in_threadpool
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from service.api import conversions, curves, exports, health, kernel, models, plots, surfaces
+from service.deps import Services
+from service.errors import BodyLimitMiddleware, error_response, install_handlers
+from service.jobs import JobBackendUnavailable, create_runner
+from service.logging import Counters, ErrorCounter, RequestContextMiddleware, RequestMetrics, configure_logging
+from service.settings import Settings, knotwork_version
+from service.storage import storage_from_url
+from service.web import mount_playground
+from service.workers import WorkerPool
+
+#: Every router of the API, in the order the docs list them.
+ROUTERS: list[APIRouter] = [
+    health.router,
+    curves.router,
+    surfaces.router,
+    kernel.router,
+    models.router,
+    exports.router,
+    conversions.router,
+    plots.router,
+]
+
+#: Paths open without the API key.
+OPEN_PATHS = frozenset({"/healthz"})
+
+#: Multipart framing allowed on top of the upload limit (boundaries, part headers, form fields).
+MULTIPART_OVERHEAD = 256 * 1024
+
+DESCRIPTION = """\
+Knotwork's own NURBS kernel and CAD exchange over HTTP.
+
+* **Kernel** (synchronous): evaluate, interpolate and approximate curves, exact circles and arcs,
+  knot insertion, surfaces of revolution, tessellation.
+* **Models**: store geometry (content-addressed ids), export it as STEP, IGES, BREP, STL, OBJ, PLY,
+  glTF (GLB), 3MF, AMF, VRML; exports are cached.
+* **Conversions** (asynchronous jobs): upload a STEP/IGES/BREP/STL/... file, poll the job, download the result.
+
+Errors are `{"error": {"code", "message", "field"}}`; `field` names the request field at fault.
+When the server has an API key, send it as `X-API-Key` (every route but `/healthz`).
+"""
+
+
+class APIKeyMiddleware:
+    """401 unless ``X-API-Key`` matches (constant-time compare); ``/healthz`` stays open."""
+
+    def __init__(self, app: ASGIApp, key: str | None) -> None:
+        self.app = app
+        self.key = None if key is None else key.encode("utf-8")
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self.key is None or scope["type"] != "http" or scope.get("path") in OPEN_PATHS:
+            await self.app(scope, receive, send)
+            return
+        supplied = b""
+        for name, value in scope.get("headers", ()):
+            if name == b"x-api-key":
+                supplied = value
+                break
+        if not hmac.compare_digest(supplied, self.key):
+            response = error_response(401, "unauthorized", "a valid X-API-Key header is required", "X-API-Key")
+            await response(scope, receive, send)
+            return
+        await self.app(scope, receive, send)
+
+
+def _openapi(app: FastAPI) -> dict[str, Any]:
+    if app.openapi_schema:
+        return app.openapi_schema
+    document = get_openapi(
+        title=app.title,
+        version=app.version,
+        description=app.description,
+        routes=app.routes,
+        tags=app.openapi_tags,
+    )
+    document.setdefault("components", {})["securitySchemes"] = {
+        "ApiKey": {
+            "type": "apiKey",
+            "in": "header",
+            "name": "X-API-Key",
+            "description": "Required on every route but /healthz when the server is started with "
+            "KNOTWORK_API_KEY; not needed otherwise.",
+        },
+    }
+    for path, operations in document.get("paths", {}).items():
+        if path in OPEN_PATHS:
+            continue
+        for operation in operations.values():
+            operation["security"] = [{"ApiKey": []}, {}]
+    app.openapi_schema = document
+    return document
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """A ready-to-serve app; workers start with its lifespan (``uvicorn`` or ``TestClient`` as a context)."""
+    settings = settings or Settings()
+    configure_logging(settings.log_level)
+    storage = storage_from_url(settings.storage_url, settings.storage_dir)
+    pool: WorkerPool
+    if settings.broker_url:
+        # Scale-out: this node runs no OpenCascade; synchronous tasks go to Celery workers. The executor
+        # implements the part of WorkerPool the routes use (submit, stats, worker_info, started, start, stop).
+        from service.jobs.celery import create_executor
+
+        pool = cast(WorkerPool, create_executor(settings, storage))
+    else:
+        pool = WorkerPool(
+            settings.workers,
+            storage,
+            time_limit=settings.task_time_limit,
+            memory_limit_mib=settings.worker_memory_limit_mib,
+            queue_size=settings.queue_size,
+            test_tasks=settings.test_tasks,
+            log_level=settings.log_level,
+        )
+    counters = Counters(
+        export_cache_hits="Exports served from the cache.",
+        export_cache_misses="Exports that ran an exporter.",
+        export_inflight_joins="Export requests that waited for an identical export already running.",
+        mesh_cache_hits="JSON meshes served from the cache.",
+        unhandled_errors="Requests that ended in the catch-all 500 handler (should stay 0).",
+    )
+    services = Services(
+        settings=settings,
+        storage=storage,
+        pool=pool,
+        runner=create_runner(settings, storage, pool),
+        metrics=RequestMetrics(),
+        counters=counters,
+        backend="celery" if settings.broker_url else "embedded",
+    )
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        settings.tmp_dir.mkdir(parents=True, exist_ok=True)
+        if settings.prestart_workers:
+            pool.start()
+        services.runner.start()
+        try:
+            yield
+        finally:
+            await run_in_threadpool(pool.stop)
+            services.runner.stop()
+
+    app = FastAPI(
+        title="Knotwork",
+        version=knotwork_version(),
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        docs_url="/docs",
+        redoc_url=None,
+        openapi_url="/openapi.json",
+        openapi_tags=[
+            {"name": "health", "description": "Liveness, versions, metrics."},
+            {"name": "curves", "description": "Curve evaluation, fitting, primitives and knot operations."},
+            {"name": "surfaces", "description": "Surfaces of revolution and surface evaluation."},
+            {"name": "kernel", "description": "Tessellation, and cross-checks against OpenCascade."},
+            {"name": "models", "description": "Stored geometry, addressed by content."},
+            {"name": "exports", "description": "Models as files (cached)."},
+            {"name": "conversions", "description": "Uploads converted by jobs."},
+        ],
+    )
+    app.state.services = services
+    app.state.unhandled_errors = ErrorCounter(counters)
+    for router in ROUTERS:
+        app.include_router(router)
+    if settings.test_tasks:
+        app.include_router(conversions.test_router)
+    mount_playground(app)  # GET / (the playground), /playground/*, /vendor/three/*
+
+    install_handlers(app)
+
+    async def backend_unavailable(request: Any, exc: Exception) -> Any:
+        # The scale-out job store (Redis) is down: reading jobs answers 503, the kernel routes go on.
+        code = str(getattr(exc, "code", "backend_unavailable"))
+        return error_response(503, code, str(exc), None, {"Retry-After": "5"})
+
+    app.add_exception_handler(JobBackendUnavailable, backend_unavailable)
+
+    def body_limit(path: str) -> int:
+        if path == "/v1/conversions":
+            return settings.max_upload_bytes + MULTIPART_OVERHEAD
+        return settings.max_body_bytes
+
+    # add_middleware wraps: the last added is the outermost.
+    app.add_middleware(BodyLimitMiddleware, limit_for=body_limit)
+    app.add_middleware(APIKeyMiddleware, key=settings.api_key_value)
+    app.add_middleware(RequestContextMiddleware, metrics=services.metrics)
+    app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
+    return app

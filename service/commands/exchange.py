@@ -1,0 +1,200 @@
+"""``knotwork convert``, ``knotwork info`` and ``knotwork verify``.
+
+Exit status: 0 on success; 2 on bad input (a malformed, truncated, empty or
+hostile file, an unknown extension, an invalid option), after one line
+``knotwork: error: ...`` on standard error and no traceback; 1 when
+``verify`` runs but the cross-check fails, or on an internal error. Reports
+go to standard output as JSON. ``convert`` writes to a temporary file in the
+output's directory and renames it at the end, so a failed conversion leaves
+no partial file behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from geometry.errors import GeometryError
+
+#: Exit status for bad input.
+EXIT_BAD_INPUT = 2
+#: Exit status for a failed verification or an internal error.
+EXIT_FAILED = 1
+
+
+def register(subparsers: Any) -> None:
+    """Add ``convert``, ``info`` and ``verify`` to the ``knotwork`` parser."""
+    convert = subparsers.add_parser(
+        "convert",
+        help="convert kernel JSON or a CAD/mesh file; OUTPUT's extension picks the format",
+        description="Convert INPUT (kernel JSON: a curve, a surface or a model; or STEP, IGES, BREP, STL, OBJ, "
+        "PLY, GLB, 3MF) to OUTPUT (.step/.stp, .iges/.igs, .brep, .stl, .obj, .ply, .glb, .3mf, .amf, .wrl, "
+        ".json). Prints the export report as JSON.",
+    )
+    convert.add_argument("input", type=Path, help="input file")
+    convert.add_argument("output", type=Path, help="output file (its extension picks the format)")
+    convert.add_argument("--schema", default="AP214", help="STEP schema: AP203, AP214 (default) or AP242")
+    convert.add_argument("--unit", default="mm", help="STEP/IGES length unit: mm (default), cm, m or inch")
+    convert.add_argument("--iges-mode", default="faces", help="IGES: faces (trimmed surfaces, default) or brep")
+    convert.add_argument("--tolerance", default="0.01", help="mesh deviation bound (mm, or relative; default 0.01)")
+    convert.add_argument("--relative", action="store_true", help="tolerance is relative to the bounding-box diagonal")
+    convert.add_argument("--angular-tolerance", default="0.5", help="mesh angular deflection in radians (default 0.5)")
+    convert.add_argument("--ascii", action="store_true", help="STL/PLY as text")
+    convert.add_argument("--mesher", default="knotwork", help="knotwork (default) or occ (OpenCascade BRepMesh)")
+    convert.add_argument("--timestamp", default=None, help="fixed ISO 8601 time stamp for reproducible output")
+    convert.set_defaults(handler=convert_command)
+
+    info = subparsers.add_parser("info", help="print a file's report (validity, volume, area, box, ...) as JSON")
+    info.add_argument("file", type=Path, help="kernel JSON or any importable file")
+    info.set_defaults(handler=info_command)
+
+    verify = subparsers.add_parser(
+        "verify", help="cross-check kernel geometry against OpenCascade; prints the report as JSON"
+    )
+    verify.add_argument("input", type=Path, help="kernel JSON: a curve, a surface or a construction")
+    verify.add_argument("--samples", default="256", help="parameters to evaluate (default 256)")
+    verify.set_defaults(handler=verify_command)
+
+
+class _BadInput(Exception):
+    """Bad input already described in one line."""
+
+
+def _fail(message: str) -> int:
+    text = " ".join(str(message).split())
+    sys.stderr.write(f"knotwork: error: {text}\n")
+    return EXIT_BAD_INPUT
+
+
+def _describe(exc: BaseException) -> str:
+    message = getattr(exc, "message", None) or str(exc)
+    field = getattr(exc, "field", None)
+    if field and field not in ("file",) and field not in message:
+        return f"{message} ({field})"
+    return message
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise _BadInput(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise _BadInput(f"{path}: is a directory") from None
+    except OSError as exc:
+        raise _BadInput(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
+def _number(text: str, name: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise _BadInput(f"{name} must be a number, got {text!r}") from None
+
+
+def _print_json(report: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(report, indent=2, sort_keys=False, allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+def _run(work: Any) -> int:
+    from service.exchange import ExchangeError
+    from service.model import ModelError
+
+    try:
+        return int(work())
+    except _BadInput as exc:
+        return _fail(str(exc))
+    except (ExchangeError, ModelError, GeometryError) as exc:
+        return _fail(_describe(exc))
+    except MemoryError:
+        return _fail("out of memory")
+    except ValueError as exc:  # any other refusal of the input by a library we call
+        return _fail(_describe(exc))
+    except Exception as exc:  # an internal error: still one line, no traceback
+        sys.stderr.write(f"knotwork: internal error: {type(exc).__name__}: {' '.join(str(exc).split())}\n")
+        return EXIT_FAILED
+
+
+def convert_command(args: argparse.Namespace) -> int:
+    def work() -> int:
+        from service.exchange import ExportOptions, export_model, format_from_filename, import_model
+
+        source = format_from_filename(str(args.input))
+        target = format_from_filename(str(args.output))
+        options = ExportOptions(
+            schema=args.schema, unit=args.unit, iges_mode=args.iges_mode,
+            tolerance=_number(args.tolerance, "--tolerance"), relative=bool(args.relative),
+            angular_tolerance=_number(args.angular_tolerance, "--angular-tolerance"), ascii=bool(args.ascii),
+            mesher=args.mesher, timestamp=args.timestamp,
+        )
+        directory = args.output.resolve().parent
+        if not directory.is_dir():
+            raise _BadInput(f"{args.output}: the directory {directory} does not exist")
+        data = _read(args.input)
+        imported = import_model(data, source, name=args.input.stem if source != "json" else None)
+        result = export_model(imported.model, target, options)
+        _write_atomically(args.output, result.data)
+        _print_json(result.report)
+        return 0
+
+    return _run(work)
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file next to ``path``, then rename it onto ``path``."""
+    directory = path.resolve().parent
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=directory)
+    renamed = False
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+        renamed = True
+    except OSError as exc:
+        raise _BadInput(f"{path}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        if not renamed:
+            try:
+                os.unlink(temporary)
+            except OSError:
+                pass
+
+
+def info_command(args: argparse.Namespace) -> int:
+    def work() -> int:
+        from service.exchange import format_from_filename, import_model
+
+        fmt = format_from_filename(str(args.file))
+        data = _read(args.file)
+        result = import_model(data, fmt, name=args.file.stem if fmt != "json" else None)
+        _print_json(result.report)
+        return 0
+
+    return _run(work)
+
+
+def verify_command(args: argparse.Namespace) -> int:
+    def work() -> int:
+        from service.verify import verify
+
+        samples = _number(args.samples, "--samples")
+        if samples != int(samples):
+            raise _BadInput(f"--samples must be an integer, got {args.samples!r}")
+        data = _read(args.input)
+        try:
+            document = json.loads(data)
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise _BadInput(f"{args.input}: not valid JSON ({exc})") from None
+        report = verify(document, samples=int(samples))
+        _print_json(report)
+        return 0 if report["passed"] else EXIT_FAILED
+
+    return _run(work)

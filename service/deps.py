@@ -1,0 +1,115 @@
+"""What the routes get injected: the services of the running app, as ``Annotated`` aliases.
+
+``create_app`` builds one :class:`Services` and puts it on ``app.state``;
+routes declare ``services: ServicesDep`` (or ``settings: SettingsDep``...) and
+never reach for globals, so tests can build as many apps as they like.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from dataclasses import dataclass, field
+from typing import Annotated, Any
+
+from fastapi import Depends, Request
+
+from service.errors import APIError, join_field
+from service.jobs import JobRunner
+from service.logging import Counters, RequestMetrics
+from service.settings import Settings
+from service.storage import Storage
+from service.workers import (
+    MemoryLimitExceeded,
+    PoolClosed,
+    PoolFull,
+    TaskFailed,
+    TaskInvalid,
+    TaskTimeout,
+    WorkerCrashed,
+    WorkerPool,
+)
+
+
+@dataclass
+class Services:
+    """Everything one app instance runs on."""
+
+    settings: Settings
+    storage: Storage
+    pool: WorkerPool
+    runner: JobRunner
+    metrics: RequestMetrics
+    counters: Counters
+    backend: str = "embedded"
+    inflight: dict[str, asyncio.Future[Any]] = field(default_factory=dict)
+
+    async def run_task(
+        self,
+        name: str,
+        kwargs: dict[str, Any],
+        *,
+        field_prefix: str | None = None,
+        request_id: str | None = None,
+        time_limit: float | None = None,
+    ) -> Any:
+        """Run a task on the worker pool and wait for it without blocking the event loop.
+
+        Failures become the API's errors: a full queue 503, an invalid input
+        422 (its field prefixed by ``field_prefix``), a crash 502, a timeout 504.
+        """
+        try:
+            future = self.pool.submit(
+                name,
+                kwargs,
+                time_limit=self.settings.task_time_limit if time_limit is None else time_limit,
+                request_id=request_id,
+            )
+        except PoolFull as exc:
+            raise APIError(
+                503, "queue_full", f"all workers are busy ({exc}); retry shortly", None, {"Retry-After": "1"}
+            ) from None
+        except PoolClosed:
+            raise APIError(503, "shutting_down", "the server is shutting down", None) from None
+        try:
+            return await asyncio.wrap_future(future)
+        except TaskInvalid as exc:
+            raise APIError(422, "invalid_input", exc.message, join_field(field_prefix, exc.field)) from None
+        except MemoryLimitExceeded as exc:
+            raise APIError(422, "memory_limit", exc.message, field_prefix) from None
+        except TaskTimeout as exc:
+            raise APIError(504, "timeout", exc.message, None) from None
+        except WorkerCrashed as exc:
+            raise APIError(502, "worker_crashed", exc.message, None) from None
+        except PoolClosed:
+            raise APIError(503, "shutting_down", "the server is shutting down", None) from None
+        except TaskFailed as exc:
+            raise APIError(500, "internal_error", f"{exc.message}; report the request id {request_id}", None) from None
+
+
+def get_services(request: Request) -> Services:
+    services: Services = request.app.state.services
+    return services
+
+
+def get_settings(request: Request) -> Settings:
+    return get_services(request).settings
+
+
+def get_storage(request: Request) -> Storage:
+    return get_services(request).storage
+
+
+def get_runner(request: Request) -> JobRunner:
+    return get_services(request).runner
+
+
+def get_request_id(request: Request) -> str | None:
+    value = request.scope.get("state", {}).get("request_id")
+    return None if value is None else str(value)
+
+
+ServicesDep = Annotated[Services, Depends(get_services)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+StorageDep = Annotated[Storage, Depends(get_storage)]
+RunnerDep = Annotated[JobRunner, Depends(get_runner)]
+RequestIdDep = Annotated[str | None, Depends(get_request_id)]

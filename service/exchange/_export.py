@@ -1,0 +1,227 @@
+"""The export pipeline behind :func:`service.exchange.export_model`."""
+
+from __future__ import annotations
+
+import functools
+import json
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from OCP.TopAbs import TopAbs_REVERSED
+
+from service.model import Model, ModelError, model_to_json
+from service.occ.bridge import BridgeError, BuiltShape, brep_to_bytes, shape_from_faces, shape_from_model
+from service.occ.meshing import MeshData, from_kernel_mesh, mesh_shape, mesh_summary
+from service.occ.properties import bounding_box, shape_report
+from service.occ.sandbox import SandboxError, isolated
+from service.occ.tolerances import MAX_FACETED_TRIANGLES, MIN_BREPMESH_RTOL
+
+from . import amf, gltf, iges, obj, ply, step, stl, threemf, vrml
+from .errors import ExchangeError
+
+if TYPE_CHECKING:
+    from . import ExportOptions, FormatInfo
+
+#: Keys every report has (values null unless the format fills them); see the package docstring.
+REPORT_KEYS = (
+    "format", "name", "valid", "watertight", "volume", "area", "bbox", "centroid", "faces", "solids", "shells",
+    "edges", "curves", "triangles", "vertices", "tolerance", "deviation", "mesher", "angular_tolerance", "unit",
+    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings",
+)
+
+
+def empty_report(fmt: str, name: str) -> dict[str, Any]:
+    """A report with every key, null values."""
+    report: dict[str, Any] = dict.fromkeys(REPORT_KEYS)
+    report.update(format=fmt, name=name, warnings=[])
+    return report
+
+
+def export(model: Model, info: FormatInfo, options: ExportOptions) -> tuple[bytes, dict[str, Any]]:
+    """Bytes and report; OpenCascade work on an imported B-rep runs in the sandbox."""
+    if info.name == "json":
+        try:
+            document = model_to_json(model)
+        except ModelError as exc:
+            raise ExchangeError(exc.message, "model") from None
+        except SandboxError as exc:
+            raise ExchangeError(f"the imported B-rep could not be converted to NURBS: {exc.message}",
+                                "model") from None
+        data = json.dumps(document, separators=(",", ":"), allow_nan=False).encode("utf-8")
+        return data, {"faces": len(document["faces"]), "curves": len(document["curves"]), "unit": "mm"}
+    try:
+        if model.brep is not None or (info.mesh and options.mesher == "occ" and model.faces):
+            # imported geometry, or BRepMesh (no triangle budget of its own): contained in the sandbox
+            prepare_for_fork(info.name)
+            return isolated(_export, model, info.name, options, what=f"the {info.name.upper()} export")
+        return _export(model, info.name, options)
+    except BridgeError as exc:
+        raise ExchangeError(exc.message, "model" if exc.field in (None, "file", "brep") else exc.field) from None
+    except SandboxError as exc:
+        raise ExchangeError(exc.message, "model") from None
+
+
+@functools.cache
+def prepare_for_fork(fmt: str) -> None:
+    """Load, once per process, what a sandboxed export would otherwise load in every child.
+
+    A forked child starts from the parent's memory: numba kernels and modules
+    loaded here are there at once, while whatever the child loads is lost
+    when it exits (measured: 0.55 s of numba cache loading per export, 2 s
+    importing cadquery for AMF and VRML). This changes no result.
+    Imports warm their readers' own code and need nothing here.
+    """
+    from geometry import primitives
+
+    # Everything OpenCascade meshing and measuring touches in the kernel (a sphere has poles, which
+    # take the limit-normal path). A kernel compiled in the child would also run under the child's
+    # address-space limit, where LLVM can fail (seen when numba's on-disk cache was stale).
+    sphere = primitives.sphere(1.0)
+    for order in (0, 1, 2):
+        sphere.derivatives(np.array([0.3, 0.0]), np.array([0.4, 0.0]), order)
+    mesh_shape(shape_from_faces([sphere]).shape, 0.5, 0.5)
+    if fmt in ("amf", "wrl"):
+        import cadquery  # noqa: F401
+        from cadquery.occ_impl.exporters import export  # noqa: F401
+
+
+def _export(model: Model, fmt: str, options: ExportOptions) -> tuple[bytes, dict[str, Any]]:
+    if fmt in ("step", "iges", "brep"):
+        return _export_brep(model, fmt, options)
+    return _export_mesh(model, fmt, options)
+
+
+def _build(model: Model) -> BuiltShape:
+    if model.brep is None and not model.faces and not model.curves and model.mesh is not None:
+        count = int(np.asarray(model.mesh.triangles).shape[0])
+        if count > MAX_FACETED_TRIANGLES:
+            raise ExchangeError(
+                f"a mesh of {count} triangles is too large to write as a faceted B-rep "
+                f"(limit {MAX_FACETED_TRIANGLES}); export it to a mesh format instead", "model")
+    return shape_from_model(model)
+
+
+def _export_brep(model: Model, fmt: str, options: ExportOptions) -> tuple[bytes, dict[str, Any]]:
+    built = _build(model)
+    report = shape_report(built.shape)
+    report["curves"] = len(model.curves)
+    report["unit"] = "mm"
+    warnings: list[str] = []
+    if model.brep is None and not model.faces and not model.curves:
+        warnings.append("the mesh was written as a faceted B-rep: one planar face per triangle")
+    if fmt == "step":
+        data = step.write(built, model, options.schema, options.unit, options.timestamp)
+        report.update(schema=options.schema, unit=options.unit)
+    elif fmt == "iges":
+        data = iges.write(built, model, options.iges_mode, options.unit, options.timestamp)
+        report.update(iges_mode=options.iges_mode, unit=options.unit)
+    else:
+        data = brep_to_bytes(built.shape)
+        if model.color is not None or model.face_colors:
+            warnings.append("BREP keeps no names or colors")
+    report["warnings"] = warnings
+    return data, report
+
+
+def _diagonal(box: dict[str, list[float]] | None) -> float:
+    if box is None:
+        return 0.0
+    return float(np.linalg.norm(np.subtract(box["max"], box["min"])))
+
+
+def _reorient(model: Model, built: BuiltShape) -> list[Any]:
+    """Kernel faces turned so ``S_u x S_v`` points out of the solid they form (as the sewn B-rep says)."""
+    faces = []
+    for surface, face in zip(model.faces, built.faces):
+        faces.append(surface.reverse("u") if face.Orientation() == TopAbs_REVERSED else surface)
+    return faces
+
+
+def make_mesh(model: Model, options: ExportOptions) -> tuple[MeshData, dict[str, Any]]:
+    """The mesh to write and the B-rep facts of its source (``valid``, ``faces``, exact properties).
+
+    Runs in the calling process; :func:`service.exchange.mesh_model` is the
+    public entry, which runs this in the sandbox for imported B-reps.
+    """
+    source: dict[str, Any] = {}
+    if model.brep is not None or model.faces:
+        built = shape_from_model(model)
+        exact = shape_report(built.shape)
+        source = {"valid": exact["valid"], "faces": exact["faces"], "solids": exact["solids"],
+                  "shells": exact["shells"], "exact_volume": exact["volume"], "exact_area": exact["area"]}
+        tolerance = options.tolerance
+        if options.relative:
+            tolerance *= _diagonal(exact["bbox"] or bounding_box(built.shape))
+            if tolerance <= 0:
+                raise ExchangeError("the model has no extent to scale a relative tolerance by", "tolerance")
+        if model.brep is not None or options.mesher == "occ":
+            diagonal = _diagonal(exact["bbox"])
+            if tolerance < MIN_BREPMESH_RTOL * diagonal:
+                raise ExchangeError(
+                    f"tolerance {tolerance:.3g} mm is below {MIN_BREPMESH_RTOL:g} of the model's size "
+                    f"({diagonal:.3g} mm) for OpenCascade's BRepMesh; use a larger tolerance", "tolerance")
+            return mesh_shape(built.shape, tolerance, options.angular_tolerance), source
+        from geometry.tessellate import tessellate_surfaces
+
+        try:
+            kernel_mesh = tessellate_surfaces(_reorient(model, built), tolerance, options.angular_tolerance)
+        except ValueError as exc:
+            raise ExchangeError(f"tessellation failed: {getattr(exc, 'message', exc)}",
+                                getattr(exc, "field", None) or "tolerance") from None
+        return from_kernel_mesh(kernel_mesh, "knotwork"), source
+    if model.mesh is not None:
+        mesh = from_kernel_mesh(model.mesh, "imported")
+        return MeshData(mesh.vertices, mesh.triangles, mesh.normals, None, None, None, "imported"), source
+    raise ExchangeError("a mesh format needs faces or a mesh; this model has only curves", "model")
+
+
+def _float32_shift(points: np.ndarray) -> float:
+    if points.size == 0:
+        return 0.0
+    return float(np.max(np.linalg.norm(points - points.astype(np.float32).astype(np.float64), axis=-1)))
+
+
+def _export_mesh(model: Model, fmt: str, options: ExportOptions) -> tuple[bytes, dict[str, Any]]:
+    mesh, source = make_mesh(model, options)
+    if mesh.triangles.shape[0] == 0:
+        # Degenerate faces (zero area everywhere) leave no triangle; an empty mesh file helps nobody.
+        raise ExchangeError(f"the model's mesh has no triangles (its faces have no area); no {fmt} written", "model")
+    shift = 0.0
+    warnings: list[str] = []
+    if fmt == "stl":
+        data = stl.write(mesh, model.name, options.ascii)
+        if not options.ascii:
+            shift = _float32_shift(mesh.vertices)
+    elif fmt == "obj":
+        data = obj.write(mesh, model.name)
+    elif fmt == "ply":
+        data = ply.write(mesh, model.name, options.ascii)
+    elif fmt == "glb":
+        data = gltf.write(mesh, model.name, model.color)
+        shift = _float32_shift(mesh.vertices)
+    elif fmt == "3mf":
+        data = threemf.write(mesh, model.name, options.timestamp)
+    elif fmt == "amf":
+        data = amf.write(mesh)
+    elif fmt == "wrl":
+        tolerance = mesh.tolerance if mesh.tolerance else options.tolerance
+        data = vrml.write(mesh, tolerance, options.angular_tolerance)
+        written = vrml.read_points(data)
+        if written.shape == mesh.vertices.shape:
+            shift = float(np.max(np.linalg.norm(written - mesh.vertices, axis=1)))
+        else:
+            shift = float("nan")
+            warnings.append("the VRML writer changed the vertex list; its rounding was not measured")
+    else:  # pragma: no cover - the registry lists every format handled above
+        raise ExchangeError(f"no exporter for {fmt!r}", "format")
+    report = mesh_summary(mesh)
+    report.update(source)
+    if mesh.deviation is not None:
+        report["deviation"] = None if not np.isfinite(shift) else mesh.deviation + shift
+    if shift and np.isfinite(shift):
+        warnings.append(f"the format rounds coordinates (by up to {shift:.3g} mm), included in the deviation")
+    if mesh.mesher == "occ" and model.brep is not None:
+        warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
+    report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
+                  unit="mm", curves=len(model.curves), warnings=warnings)
+    return data, report

@@ -1,0 +1,301 @@
+"""The embedded job runner: a SQLite job table under the data dir, tasks on the local worker pool.
+
+No external server: ``knotwork serve`` on a fresh machine runs jobs with
+this. Each job is a row (status, progress, stage, times, params, result,
+error) updated from the pool's supervisor threads as the task starts,
+reports progress and ends, so ``GET /v1/jobs/{id}`` shows progress while it
+runs. Rows survive restarts; a job that was queued or running in a process
+that is gone is marked failed (``interrupted``) when the next one starts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import socket
+import sqlite3
+import threading
+import uuid
+from collections.abc import Iterator
+from concurrent.futures import Future
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from service.workers import (
+    PRIORITY_JOB,
+    PoolClosed,
+    PoolFull,
+    TaskError,
+    WorkerPool,
+)
+
+from .base import Job, JobBackendUnavailable, JobError, JobLimitReached, JobStatus
+
+log = logging.getLogger("knotwork.jobs")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS jobs (
+    id TEXT PRIMARY KEY,
+    kind TEXT NOT NULL,
+    status TEXT NOT NULL,
+    progress REAL NOT NULL DEFAULT 0,
+    stage TEXT NOT NULL DEFAULT '',
+    created_at TEXT NOT NULL,
+    started_at TEXT,
+    finished_at TEXT,
+    params TEXT NOT NULL,
+    result TEXT,
+    error TEXT,
+    owner TEXT NOT NULL,
+    request_id TEXT
+);
+CREATE INDEX IF NOT EXISTS jobs_by_created ON jobs (created_at);
+CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs (status);
+"""
+
+#: Task-error kinds as job error codes.
+_ERROR_CODES = {
+    "invalid": "invalid_input",
+    "timeout": "timeout",
+    "crash": "worker_crashed",
+    "memory": "memory_limit",
+    "internal": "internal_error",
+}
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="microseconds")
+
+
+def _owner() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _owner_alive(owner: str) -> bool:
+    host, _, pid = owner.rpartition(":")
+    if host != socket.gethostname():
+        return True  # another machine's job: not ours to judge
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class EmbeddedJobRunner:
+    """:class:`~service.jobs.base.JobRunner` over SQLite and a :class:`~service.workers.WorkerPool`.
+
+    Parameters
+    ----------
+    database : Path
+        The SQLite file (created if missing).
+    pool : WorkerPool
+        Runs the tasks.
+    time_limit : float
+        Seconds each job may run.
+    max_active : int
+        Jobs queued or running at once; :meth:`submit` raises :class:`JobLimitReached` beyond.
+    kinds : set of str, optional
+        Task names that may be submitted as jobs (default: any the workers know).
+    """
+
+    def __init__(
+        self, database: Path, pool: WorkerPool, *, time_limit: float, max_active: int, kinds: set[str] | None = None
+    ) -> None:
+        self.database = Path(database)
+        self.pool = pool
+        self.time_limit = time_limit
+        self.max_active = max_active
+        self.kinds = kinds
+        self.owner = _owner()
+        self._lock = threading.Lock()
+        self._active: set[str] = set()
+        self._futures: dict[str, Future[Any]] = {}
+        self._conn: sqlite3.Connection | None = None
+
+    # -- database ------------------------------------------------------------
+    @contextlib.contextmanager
+    def _db(self) -> Iterator[sqlite3.Connection]:
+        with self._lock:
+            if self._conn is None:
+                raise JobBackendUnavailable("the job runner is not started")
+            with self._conn:
+                yield self._conn
+
+    def start(self) -> None:
+        self.database.parent.mkdir(parents=True, exist_ok=True)
+        conn = sqlite3.connect(self.database, check_same_thread=False, timeout=30, isolation_level=None)
+        conn.row_factory = sqlite3.Row
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=NORMAL")
+        conn.executescript(_SCHEMA)
+        conn.isolation_level = "DEFERRED"
+        self._conn = conn
+        self._recover()
+
+    def _recover(self) -> None:
+        with self._db() as db:
+            rows = db.execute("SELECT id, owner FROM jobs WHERE status IN ('queued', 'running')").fetchall()
+            stale = [row["id"] for row in rows if row["owner"] != self.owner and not _owner_alive(row["owner"])]
+            error = JobError("interrupted", "the server stopped before the job finished; submit it again")
+            for job_id in stale:
+                db.execute(
+                    "UPDATE jobs SET status='failed', error=?, finished_at=? WHERE id=?",
+                    (json.dumps(error.to_dict()), _now(), job_id),
+                )
+        if stale:
+            log.warning("marked %d interrupted job(s) failed", len(stale))
+
+    def stop(self) -> None:
+        with self._lock:
+            pending = list(self._futures.items())
+        for job_id, future in pending:
+            if future.cancel():
+                self._fail(
+                    job_id, JobError("interrupted", "the server stopped before the job started; submit it again")
+                )
+        with self._lock:
+            if self._conn is not None:
+                self._conn.close()
+                self._conn = None
+
+    # -- jobs ------------------------------------------------------------------
+    def submit(self, kind: str, params: dict[str, Any], request_id: str | None = None) -> Job:
+        if self.kinds is not None and kind not in self.kinds:
+            raise ValueError(f"unknown job kind {kind!r}")
+        job_id = str(uuid.uuid4())
+        with self._lock:
+            if len(self._active) >= self.max_active:
+                raise JobLimitReached(f"{self.max_active} jobs are already queued or running; retry later")
+            self._active.add(job_id)
+        created = _now()
+        try:
+            with self._db() as db:
+                db.execute(
+                    "INSERT INTO jobs (id, kind, status, progress, stage, created_at, params, owner, request_id) "
+                    "VALUES (?, ?, 'queued', 0, 'queued', ?, ?, ?, ?)",
+                    (job_id, kind, created, json.dumps(params), self.owner, request_id),
+                )
+            future = self.pool.submit(
+                kind,
+                params,
+                time_limit=self.time_limit,
+                priority=PRIORITY_JOB,
+                request_id=request_id,
+                progress=lambda fraction, stage: self._progress(job_id, fraction, stage),
+                on_start=lambda: self._started(job_id),
+            )
+        except (PoolFull, PoolClosed) as exc:
+            self._discard(job_id)
+            raise JobBackendUnavailable(str(exc)) from None
+        except BaseException:
+            self._discard(job_id)
+            raise
+        with self._lock:
+            self._futures[job_id] = future
+        future.add_done_callback(lambda done: self._done(job_id, done))
+        job = self.get(job_id)
+        assert job is not None
+        return job
+
+    def _discard(self, job_id: str) -> None:
+        with self._lock:
+            self._active.discard(job_id)
+        with contextlib.suppress(JobBackendUnavailable), self._db() as db:
+            db.execute("DELETE FROM jobs WHERE id=?", (job_id,))
+
+    def _started(self, job_id: str) -> None:
+        with self._db() as db:
+            db.execute(
+                "UPDATE jobs SET status='running', stage='running', started_at=? WHERE id=? AND status='queued'",
+                (_now(), job_id),
+            )
+
+    def _progress(self, job_id: str, fraction: float, stage: str) -> None:
+        with self._db() as db:
+            db.execute(
+                "UPDATE jobs SET progress=MAX(progress, ?), stage=? WHERE id=? AND status='running'",
+                (float(fraction), str(stage)[:200], job_id),
+            )
+
+    def _fail(self, job_id: str, error: JobError) -> None:
+        with contextlib.suppress(JobBackendUnavailable), self._db() as db:
+            db.execute(
+                "UPDATE jobs SET status='failed', error=?, finished_at=? WHERE id=?",
+                (json.dumps(error.to_dict()), _now(), job_id),
+            )
+
+    def _done(self, job_id: str, future: Future[Any]) -> None:
+        with self._lock:
+            self._active.discard(job_id)
+            self._futures.pop(job_id, None)
+        if future.cancelled():
+            return
+        error = future.exception()
+        if error is None:
+            try:
+                result = json.dumps(future.result())
+            except (TypeError, ValueError):
+                log.exception("job %s returned a result that is not JSON", job_id)
+                self._fail(job_id, JobError("internal_error", "the job's result could not be stored"))
+                return
+            with contextlib.suppress(JobBackendUnavailable), self._db() as db:
+                db.execute(
+                    "UPDATE jobs SET status='succeeded', progress=1, stage='done', result=?, finished_at=?, "
+                    "started_at=COALESCE(started_at, ?) WHERE id=?",
+                    (result, _now(), _now(), job_id),
+                )
+            return
+        if isinstance(error, TaskError):
+            failure = JobError(_ERROR_CODES.get(error.kind, "internal_error"), error.message, error.field)
+        elif isinstance(error, PoolClosed):
+            failure = JobError("interrupted", "the server stopped before the job finished; submit it again")
+        else:
+            log.error("job %s failed: %r", job_id, error)
+            failure = JobError("internal_error", "the job failed unexpectedly")
+        self._fail(job_id, failure)
+
+    # -- reading ------------------------------------------------------------------
+    @staticmethod
+    def _job(row: sqlite3.Row) -> Job:
+        error = json.loads(row["error"]) if row["error"] else None
+        return Job(
+            id=row["id"],
+            kind=row["kind"],
+            status=JobStatus(row["status"]),
+            progress=float(row["progress"]),
+            stage=row["stage"],
+            created_at=row["created_at"],
+            started_at=row["started_at"],
+            finished_at=row["finished_at"],
+            params=json.loads(row["params"]),
+            result=json.loads(row["result"]) if row["result"] else None,
+            error=None if error is None else JobError(error["code"], error["message"], error.get("field")),
+        )
+
+    def get(self, job_id: str) -> Job | None:
+        with self._db() as db:
+            row = db.execute("SELECT * FROM jobs WHERE id=?", (job_id,)).fetchone()
+        return None if row is None else self._job(row)
+
+    def list(self, limit: int = 20, status: JobStatus | None = None) -> list[Job]:
+        with self._db() as db:
+            if status is None:
+                rows = db.execute("SELECT * FROM jobs ORDER BY created_at DESC LIMIT ?", (limit,)).fetchall()
+            else:
+                rows = db.execute(
+                    "SELECT * FROM jobs WHERE status=? ORDER BY created_at DESC LIMIT ?", (str(status), limit)
+                ).fetchall()
+        return [self._job(row) for row in rows]
+
+    def counts(self) -> dict[str, int]:
+        with self._db() as db:
+            rows = db.execute("SELECT status, COUNT(*) AS n FROM jobs GROUP BY status").fetchall()
+        counts = {str(s): 0 for s in JobStatus}
+        counts.update({row["status"]: int(row["n"]) for row in rows})
+        return counts

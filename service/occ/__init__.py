@@ -1,0 +1,36 @@
+"""The bridge to OpenCascade (OCP): kernel geometry in and out, shapes, properties, settings.
+
+Only :mod:`service` talks to OpenCascade; :mod:`geometry` stays pure. Importing
+this package silences OpenCascade's default message printer, which otherwise
+writes transfer statistics and parse errors to standard output (where the
+command line prints JSON); errors reach callers as exceptions instead.
+
+Modules
+-------
+bridge
+    Kernel curves and surfaces to ``Geom_BSplineCurve`` / ``Geom_BSplineSurface``
+    and back, edges, faces, sewing, shells and oriented solids, BREP text.
+properties
+    Validity (``BRepCheck_Analyzer``), adaptive volume, area and centroid
+    (``BRepGProp``), bounding box, topology counts.
+statics
+    The one lock around ``Interface_Static`` changes.
+sandbox
+    Runs OpenCascade readers on foreign files in a forked child, so a file that
+    crashes OpenCascade cannot take the calling process down.
+"""
+
+from __future__ import annotations
+
+from OCP.Message import Message
+
+
+def _quiet() -> None:
+    messenger = Message.DefaultMessenger_s()
+    printers = messenger.Printers()
+    while printers.Size():
+        messenger.RemovePrinter(printers.First())
+        printers = messenger.Printers()
+
+
+_quiet()

@@ -1,0 +1,105 @@
+"""Properties of OpenCascade shapes: validity, volume, area, centroid, bounding box, counts.
+
+Volumes and areas come from OpenCascade's adaptive Gauss integration,
+``BRepGProp.VolumeProperties_s(shape, props, PROPERTIES_EPS, True)`` and
+``BRepGProp.SurfaceProperties_s(shape, props, PROPERTIES_EPS)``: the
+non-adaptive form (what build123d's ``.volume`` uses) was 0.44 % off on an
+exact rational torus here (NOTES.md), the adaptive form 2e-10.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from OCP.Bnd import Bnd_Box
+from OCP.BRepBndLib import BRepBndLib
+from OCP.BRepCheck import BRepCheck_Analyzer
+from OCP.BRepGProp import BRepGProp
+from OCP.GProp import GProp_GProps
+from OCP.Standard import Standard_Failure
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
+from OCP.TopoDS import TopoDS_Shape
+
+from .bridge import count
+from .tolerances import PROPERTIES_EPS
+
+
+def is_valid(shape: TopoDS_Shape) -> bool:
+    """``BRepCheck_Analyzer(shape).IsValid()`` (False when the analyzer itself fails)."""
+    try:
+        return bool(BRepCheck_Analyzer(shape).IsValid())
+    except Standard_Failure:
+        return False
+
+
+def volume_properties(shape: TopoDS_Shape) -> tuple[float, list[float]] | None:
+    """Volume and centroid of the closed shells of ``shape`` (adaptive integration), or None.
+
+    Only faces of closed shells count (``OnlyClosed=True``), so an open
+    shell or a lone face has no volume rather than a meaningless one.
+    """
+    if count(shape, TopAbs_SOLID) == 0 and count(shape, TopAbs_SHELL) == 0:
+        return None
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props, PROPERTIES_EPS, True)
+    volume = props.Mass()
+    if volume == 0.0:
+        return None
+    c = props.CentreOfMass()
+    return float(volume), [c.X(), c.Y(), c.Z()]
+
+
+def surface_properties(shape: TopoDS_Shape) -> tuple[float, list[float]] | None:
+    """Total face area and the area centroid (adaptive integration), or None without faces."""
+    if count(shape, TopAbs_FACE) == 0:
+        return None
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(shape, props, PROPERTIES_EPS)
+    area = props.Mass()
+    c = props.CentreOfMass()
+    return float(area), [c.X(), c.Y(), c.Z()]
+
+
+def bounding_box(shape: TopoDS_Shape) -> dict[str, list[float]] | None:
+    """An axis-aligned box enclosing the geometry (``BRepBndLib.Add``), or None if void.
+
+    Exact for planes and analytic faces; for spline faces it is the box of
+    the control net (which encloses the surface), so it can be looser than
+    the surface; every side is widened by the shapes' tolerances (1e-7 mm
+    for kernel geometry). ``BRepBndLib.AddOptimal`` is tight but measured
+    here at 10 ms per rational face (0.5 s for 50 spheres), more than the
+    whole export, so the report uses the enclosing box.
+    """
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box, False)
+    if box.IsVoid():
+        return None
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    return {"min": [x0, y0, z0], "max": [x1, y1, z1]}
+
+
+def shape_report(shape: TopoDS_Shape) -> dict[str, Any]:
+    """The B-rep part of an exchange report.
+
+    Keys: ``valid``, ``volume`` (None unless closed), ``area``, ``centroid``
+    (of the volume when there is one, else of the area), ``bbox``
+    (``{"min", "max"}``), ``solids``, ``shells``, ``faces``, ``edges``
+    (distinct sub-shapes). Lengths in millimetres.
+    """
+    try:
+        volume = volume_properties(shape)
+        area = surface_properties(shape)
+    except Standard_Failure as exc:
+        raise ValueError(f"OpenCascade could not integrate the shape: {exc}") from None
+    centroid = volume[1] if volume is not None else (area[1] if area is not None else None)
+    return {
+        "valid": is_valid(shape),
+        "volume": None if volume is None else volume[0],
+        "area": None if area is None else area[0],
+        "centroid": centroid,
+        "bbox": bounding_box(shape),
+        "solids": count(shape, TopAbs_SOLID),
+        "shells": count(shape, TopAbs_SHELL),
+        "faces": count(shape, TopAbs_FACE),
+        "edges": count(shape, TopAbs_EDGE),
+    }

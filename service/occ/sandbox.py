@@ -1,0 +1,189 @@
+"""Run OpenCascade on foreign data in a forked child process.
+
+OpenCascade's STEP parser and its shape algorithms crash the process on some
+malformed files (measured on OCP 7.9.3: a STEP entity nested 100,000
+parentheses deep, and a face whose surface is itself, both end in SIGSEGV),
+and a C++ crash cannot be caught in Python. :func:`isolated` runs such work in
+a child forked from the calling process (OpenCascade is already loaded, so it
+costs milliseconds), with an address-space limit and a time limit, and
+returns its picklable result. In the child the kernel's numba kernels run
+serially (see :func:`_prepare_child`). A crash, a timeout or running out of memory
+becomes a :class:`SandboxError`; an exception raised by the work is re-raised
+in the caller as the same ``ValueError`` subclass when it has a ``field``.
+
+Where ``os.fork`` does not exist the work runs in the calling process.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import resource
+import select
+import signal
+import sys
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+#: Seconds a sandboxed task may run before the child is killed.
+DEFAULT_TIME_LIMIT = 300.0
+
+#: Extra address space (bytes) the child may map beyond what the parent uses.
+DEFAULT_MEMORY_HEADROOM = 4 * 1024**3
+
+
+class SandboxError(ValueError):
+    """The sandboxed work crashed, timed out or ran out of memory."""
+
+    def __init__(self, message: str, field: str | None = "file") -> None:
+        super().__init__(message)
+        self.message = message
+        self.field = field
+
+
+def _address_space() -> int:
+    try:
+        with open("/proc/self/statm") as handle:
+            pages = int(handle.read().split()[0])
+        return pages * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def _prepare_child() -> None:
+    """Make the forked child safe and quiet.
+
+    numba's parallel kernels must not run in it: with the OpenMP threading
+    layer, a child forked after the parent ran a parallel region is killed
+    (measured: SIGTERM, from libgomp's fork check). The kernel enters every
+    parallel kernel through ``geometry._parallel.lock`` with a non-blocking
+    acquire and runs serially when it is taken, so the child takes it and
+    keeps it. The child reports through its pipe only: no fault dumps or C++
+    prints on the caller's terminal.
+    """
+    import faulthandler
+
+    try:
+        from geometry import _parallel
+
+        _parallel.lock.acquire(blocking=False)
+    except ImportError:  # an older kernel without the shared lock: nothing to hold
+        pass
+    faulthandler.disable()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+    finally:
+        os.close(devnull)
+
+
+def isolated(
+    work: Callable[..., T],
+    *args: Any,
+    what: str = "OpenCascade",
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    memory_headroom: int = DEFAULT_MEMORY_HEADROOM,
+) -> T:
+    """``work(*args)`` in a forked child; its result (or error) comes back pickled.
+
+    Parameters
+    ----------
+    work : callable
+        Must return something picklable; a ``ValueError`` it raises (with
+        ``message`` / ``field`` attributes, like ``ExchangeError``) is re-raised
+        here with the same class.
+    what : str
+        Names the work in error messages ("the STEP reader").
+    time_limit : float
+        Seconds before the child is killed.
+    memory_headroom : int
+        Bytes of address space the child may add to the parent's.
+
+    Raises
+    ------
+    SandboxError
+        The child died from a signal, exceeded its limits or returned nothing.
+    """
+    if not hasattr(os, "fork"):
+        return work(*args)
+    read_end, write_end = os.pipe()
+    limit = _address_space() + memory_headroom
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # child: runs the work, writes the outcome, exits; never returns into the caller
+        os.close(read_end)
+        status = 70
+        try:
+            try:
+                _prepare_child()
+                if memory_headroom > 0:
+                    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+                    if hard == resource.RLIM_INFINITY or limit < hard:
+                        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+                payload = pickle.dumps(("ok", work(*args)), protocol=pickle.HIGHEST_PROTOCOL)
+            except MemoryError:
+                payload = pickle.dumps(("crash", "ran out of memory"))
+            except ValueError as exc:
+                payload = pickle.dumps(("error", type(exc), getattr(exc, "message", str(exc)),
+                                        getattr(exc, "field", None)))
+            except Exception as exc:  # any failure on foreign data comes back as a message
+                payload = pickle.dumps(("crash", f"{type(exc).__name__}: {exc}"))
+            view = memoryview(payload)
+            while view:
+                written = os.write(write_end, view)
+                view = view[written:]
+            status = 0
+        finally:
+            os._exit(status)
+    os.close(write_end)
+    chunks: list[bytes] = []
+    deadline = time.monotonic() + time_limit
+    timed_out = False
+    try:
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                timed_out = True
+                break
+            ready, _, _ = select.select([read_end], [], [], min(remaining, 1.0))
+            if not ready:
+                continue
+            chunk = os.read(read_end, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(read_end)
+        if timed_out:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        _, status = os.waitpid(pid, 0)
+    if timed_out:
+        raise SandboxError(f"{what} did not finish within {time_limit:g} s on this file")
+    if os.WIFSIGNALED(status):
+        number = os.WTERMSIG(status)
+        name = signal.Signals(number).name if number in signal.Signals._value2member_map_ else str(number)
+        raise SandboxError(f"{what} crashed on this file ({name}); the file is malformed or not supported")
+    if not chunks:
+        raise SandboxError(f"{what} failed on this file (exit status {os.WEXITSTATUS(status)})")
+    result = pickle.loads(b"".join(chunks))
+    kind = result[0]
+    if kind == "ok":
+        return result[1]  # type: ignore[no-any-return]
+    if kind == "error":
+        _, cls, message, field = result
+        if cls is ValueError or not issubclass(cls, ValueError):
+            raise SandboxError(message, field)
+        try:
+            error = cls(message, field)
+        except TypeError:
+            error = SandboxError(message, field)
+        raise error
+    raise SandboxError(f"{what} failed on this file: {result[1]}")

@@ -1,0 +1,65 @@
+"""Tolerances and limits of the service's OpenCascade work, documented in one place.
+
+The kernel's own tolerances live in :mod:`geometry.tolerances`; these are the
+ones that only make sense next to OpenCascade (sewing, integration, meshing)
+and the limits that keep one hostile file from exhausting a worker.
+"""
+
+from __future__ import annotations
+
+#: Edges of kernel faces closer than ``SEWING_RTOL`` times the model's
+#: bounding-box diagonal are sewn together. Faces that share a boundary share
+#: its control points exactly, so their edges agree to rounding; 1e-7 leaves
+#: ample room for that and is far below any feature of a model.
+SEWING_RTOL = 1e-7
+
+#: Floor of the sewing tolerance in millimetres (OpenCascade's
+#: ``Precision::Confusion()``), for tiny models.
+SEWING_MIN = 1e-7
+
+#: A face boundary shorter than this (mm) is a degenerate edge (a pole of a
+#: sphere or a cone's apex); OpenCascade's ``Precision::Confusion()``.
+DEGENERATE_TOLERANCE = 1e-7
+
+#: Relative error asked of OpenCascade's adaptive Gauss integration
+#: (``BRepGProp.VolumeProperties_s(shape, props, eps, False)``). NOTES.md:
+#: the non-adaptive default was 0.44 % off on a rational torus, the adaptive
+#: form with 1e-10 was 2e-10 off.
+PROPERTIES_EPS = 1e-10
+
+#: Mesh vertices closer than ``WELD_RTOL`` times the mesh's bounding-box
+#: diagonal are one vertex when meshes are welded and watertightness is judged.
+WELD_RTOL = 1e-9
+
+#: Finest linear deflection given to BRepMesh, relative to the model's
+#: bounding-box diagonal. BRepMesh has no triangle budget of its own; at
+#: 1e-6 of the model a curved face already needs millions of triangles, and
+#: finer requests would exhaust memory before ``MAX_TRIANGLES`` is checked.
+MIN_BREPMESH_RTOL = 1e-6
+
+#: Most triangles a tessellation may produce (a tolerance far below the
+#: model's size would otherwise ask for billions).
+MAX_TRIANGLES = 5_000_000
+
+#: Most triangles of a mesh written as a faceted B-rep (one planar face per
+#: triangle) to STEP, IGES or BREP; above it the export is refused.
+MAX_FACETED_TRIANGLES = 20_000
+
+#: Largest file an importer accepts (bytes).
+MAX_IMPORT_BYTES = 512 * 1024**2
+
+#: Largest total uncompressed size of a zipped format (3MF), against zip bombs.
+MAX_UNZIPPED_BYTES = 2 * 1024**3
+
+#: Seconds an OpenCascade reader may spend on a file (in its sandbox): a base,
+#: plus an allowance per megabyte, up to a cap. Measured here: the 430 kB as1
+#: STEP file reads, translates and is measured in under 1 s; a million empty
+#: STEP entities (40 MB) take 4 s.
+READ_TIME_BASE = 60.0
+READ_TIME_PER_MB = 10.0
+READ_TIME_LIMIT = 600.0
+
+
+def read_time_limit(size: int) -> float:
+    """Seconds allowed to read a file of ``size`` bytes (see ``READ_TIME_BASE``)."""
+    return min(READ_TIME_LIMIT, READ_TIME_BASE + READ_TIME_PER_MB * size / 1e6)

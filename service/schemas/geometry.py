@@ -1,0 +1,148 @@
+"""Kernel geometry on the wire: curves, surfaces, models.
+
+These mirror the kernel's ``to_dict`` formats but are separate types: they
+check the JSON's shape and types; the kernel's constructors then check the
+geometry itself (knot order, multiplicities, weights) and name the field.
+"""
+
+from __future__ import annotations
+
+from math import sqrt
+from typing import Annotated, Any, Literal
+
+from pydantic import ConfigDict, Field
+
+from .common import Float, Point, Response, Schema
+
+_S2 = sqrt(0.5)
+
+CIRCLE_EXAMPLE: dict[str, Any] = {
+    "type": "bspline_curve",
+    "degree": 2,
+    "knots": [0, 0, 0, 0.25, 0.25, 0.5, 0.5, 0.75, 0.75, 1, 1, 1],
+    "control_points": [
+        [1, 0, 0],
+        [1, 1, 0],
+        [0, 1, 0],
+        [-1, 1, 0],
+        [-1, 0, 0],
+        [-1, -1, 0],
+        [0, -1, 0],
+        [1, -1, 0],
+        [1, 0, 0],
+    ],
+    "weights": [1, _S2, 1, _S2, 1, _S2, 1, _S2, 1],
+}
+
+CUBIC_EXAMPLE: dict[str, Any] = {
+    "type": "bspline_curve",
+    "degree": 3,
+    "knots": [0, 0, 0, 0, 0.5, 1, 1, 1, 1],
+    "control_points": [[0, 0, 0], [1, 2, 0], [3, 2, 0], [4, 0, 1], [5, -1, 2]],
+    "weights": None,
+}
+
+PATCH_EXAMPLE: dict[str, Any] = {
+    "type": "bspline_surface",
+    "degree_u": 1,
+    "degree_v": 1,
+    "knots_u": [0, 0, 1, 1],
+    "knots_v": [0, 0, 1, 1],
+    "control_points": [[[0, 0, 0], [0, 1, 0]], [[1, 0, 0], [1, 1, 1]]],
+    "weights": None,
+}
+
+
+class CurveSchema(Schema):
+    """A B-spline or NURBS curve: ``degree``, the full knot vector with repeats, control points, optional weights.
+
+    The curve lives on ``[knots[degree], knots[n + 1]]`` for ``n + 1`` control points.
+    """
+
+    model_config = ConfigDict(json_schema_extra={"examples": [CUBIC_EXAMPLE, CIRCLE_EXAMPLE]})
+
+    type: Literal["bspline_curve"] = "bspline_curve"
+    degree: int = Field(ge=1, le=25, description="Polynomial degree, 1..25 (OpenCascade's limit).")
+    knots: list[Float] = Field(min_length=4, description="Non-decreasing, n + degree + 2 values.")
+    control_points: list[Point] = Field(min_length=2, description="(n + 1, dim) points.")
+    weights: list[Float] | None = Field(default=None, description="n + 1 positive weights for NURBS; null otherwise.")
+
+
+class SurfaceSchema(Schema):
+    """A tensor-product B-spline or NURBS surface; ``control_points[i][j]`` goes with u-index i, v-index j."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [PATCH_EXAMPLE]})
+
+    type: Literal["bspline_surface"] = "bspline_surface"
+    degree_u: int = Field(ge=1, le=25)
+    degree_v: int = Field(ge=1, le=25)
+    knots_u: list[Float] = Field(min_length=4)
+    knots_v: list[Float] = Field(min_length=4)
+    control_points: list[list[Point]] = Field(min_length=2, description="(nu, nv, dim) grid.")
+    weights: list[list[Float]] | None = Field(default=None, description="(nu, nv) positive weights, or null.")
+
+
+#: ``[r, g, b]`` in [0, 1] or ``"#rrggbb"``.
+Color = Annotated[
+    list[Annotated[float, Field(ge=0, le=1)]] | Annotated[str, Field(pattern=r"^#[0-9a-fA-F]{6}$")],
+    Field(description='[r, g, b] with components in [0, 1], or "#rrggbb".'),
+]
+
+
+class ModelGeometrySchema(Schema):
+    """A model: NURBS faces (sewn into a shell or solid on export), wire curves, colors."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "type": "model",
+                    "name": "ring",
+                    "faces": [],
+                    "curves": [CIRCLE_EXAMPLE],
+                    "color": "#c0c0c0",
+                    "face_colors": [],
+                }
+            ]
+        }
+    )
+
+    type: Literal["model"]
+    name: str = Field(default="model", max_length=200)
+    faces: list[SurfaceSchema] = Field(default_factory=list)
+    curves: list[CurveSchema] = Field(default_factory=list)
+    color: Color | None = None
+    face_colors: list[Color | None] = Field(default_factory=list)
+
+
+#: Any geometry the kernel understands, told apart by ``type``.
+AnyGeometry = Annotated[
+    CurveSchema | SurfaceSchema | ModelGeometrySchema,
+    Field(discriminator="type"),
+]
+
+
+class CurveOut(Response):
+    """A curve in the kernel's wire format."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [CUBIC_EXAMPLE]})
+
+    type: Literal["bspline_curve"]
+    degree: int
+    knots: list[float]
+    control_points: list[list[float]]
+    weights: list[float] | None
+
+
+class SurfaceOut(Response):
+    """A surface in the kernel's wire format."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [PATCH_EXAMPLE]})
+
+    type: Literal["bspline_surface"]
+    degree_u: int
+    degree_v: int
+    knots_u: list[float]
+    knots_v: list[float]
+    control_points: list[list[list[float]]]
+    weights: list[list[float]] | None

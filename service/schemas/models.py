@@ -1,0 +1,266 @@
+"""Requests and responses of ``/v1/models``, ``/v1/conversions`` and ``/v1/jobs``."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.exchange import FORMATS
+
+from .common import ErrorDetail, PositiveFloat, Response, Schema
+from .geometry import CIRCLE_EXAMPLE, AnyGeometry, Color, CurveSchema, SurfaceSchema
+
+#: Formats that models export to (``service.exchange.FORMATS`` with ``can_export``).
+EXPORT_FORMATS = tuple(name for name, info in FORMATS.items() if info.can_export)
+#: Formats an upload may be in.
+IMPORT_FORMATS = tuple(name for name, info in FORMATS.items() if info.can_import)
+ExportFormat = Literal[EXPORT_FORMATS]  # type: ignore[valid-type]
+ImportFormat = Literal[IMPORT_FORMATS]  # type: ignore[valid-type]
+MeshFormat = Literal["json", "stl", "glb"]
+StepSchema = Literal["AP203", "AP214", "AP242"]
+Unit = Literal["mm", "cm", "m", "inch"]
+IgesMode = Literal["faces", "brep"]
+Mesher = Literal["knotwork", "occ"]
+
+MODEL_ID = r"^[0-9a-f]{64}$"
+
+JOB_EXAMPLE: dict[str, Any] = {
+    "id": "0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10",
+    "kind": "convert",
+    "status": "running",
+    "progress": 0.45,
+    "stage": "exporting stl",
+    "created_at": "2026-12-13T12:00:00.000000+00:00",
+    "started_at": "2026-12-13T12:00:00.010000+00:00",
+    "finished_at": None,
+    "error": None,
+    "result": None,
+    "source": "step",
+    "target": "stl",
+    "links": {
+        "self": "/v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10",
+        "result": "/v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result",
+    },
+}
+
+
+class CreateModelRequest(Schema):
+    """Either ``geometry`` (a curve, a surface or a whole model) or ``faces`` and/or ``curves``."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"geometry": CIRCLE_EXAMPLE, "name": "ring", "color": "#c0c0c0"}]}
+    )
+
+    geometry: AnyGeometry | None = None
+    faces: list[SurfaceSchema] | None = Field(
+        default=None, description="NURBS faces (sewn into a shell or solid on export)."
+    )
+    curves: list[CurveSchema] | None = Field(default=None, description="Wire curves.")
+    name: str | None = Field(default=None, min_length=1, max_length=200)
+    color: Color | None = None
+
+
+class ModelLinks(Response):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "self": "/v1/models/" + "9f" * 32,
+                    "geometry": "/v1/models/" + "9f" * 32 + "/geometry",
+                    "export": "/v1/models/" + "9f" * 32 + "/export/{format}",
+                    "mesh": "/v1/models/" + "9f" * 32 + "/mesh",
+                }
+            ]
+        }
+    )
+
+    self: str
+    geometry: str
+    export: str = Field(description="URL template: replace {format}.")
+    mesh: str
+
+
+class ModelResponse(Response):
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": "9f" * 32,
+                    "name": "ring",
+                    "kind": "geometry",
+                    "faces": 0,
+                    "curves": 1,
+                    "color": [0.75, 0.75, 0.75],
+                    "created_at": "2026-12-13T12:00:00+00:00",
+                    "report": {},
+                    "links": {
+                        "self": "/v1/models/" + "9f" * 32,
+                        "geometry": "/v1/models/" + "9f" * 32 + "/geometry",
+                        "export": "/v1/models/" + "9f" * 32 + "/export/{format}",
+                        "mesh": "/v1/models/" + "9f" * 32 + "/mesh",
+                    },
+                }
+            ]
+        },
+    )
+
+    id: str = Field(description="sha256 of the model's content: the same geometry always gets the same id.")
+    name: str
+    kind: Literal["geometry", "brep", "mesh"] = Field(
+        description="Kernel NURBS geometry, an imported B-rep or an imported mesh."
+    )
+    faces: int
+    curves: int
+    color: list[float] | None
+    created_at: str
+    report: dict[str, Any]
+    links: ModelLinks
+
+
+class ExportQuery(BaseModel):
+    """Exporter options; each format uses the ones that apply to it and ignores the rest."""
+
+    # Query values arrive as text, so they are parsed (lax), not strict.
+    model_config = ConfigDict(extra="forbid", strict=False)
+
+    schema_: StepSchema = Field(default="AP214", alias="schema", description="STEP application protocol.")
+    unit: Unit = Field(default="mm", description="Length unit written to STEP / IGES.")
+    iges_mode: IgesMode = Field(default="faces", description="IGES: trimmed faces (144) or B-rep solids (186).")
+    tolerance: PositiveFloat = Field(default=0.01, description="Mesh formats: largest distance from the surface.")
+    relative: bool = Field(default=False, description="Mesh formats: tolerance relative to each edge's size.")
+    angular_tolerance: PositiveFloat = Field(
+        default=0.5, description="Mesh formats: radians between neighbouring normals."
+    )
+    ascii: bool = Field(default=False, description="STL / PLY: text instead of binary.")
+    mesher: Mesher = Field(
+        default="knotwork", description="Mesh formats: Knotwork's tessellator or OpenCascade's BRepMesh."
+    )
+
+    def options(self) -> dict[str, Any]:
+        return {
+            "schema": self.schema_,
+            "unit": self.unit,
+            "iges_mode": self.iges_mode,
+            "tolerance": self.tolerance,
+            "relative": self.relative,
+            "angular_tolerance": self.angular_tolerance,
+            "ascii": self.ascii,
+            "mesher": self.mesher,
+        }
+
+
+class MeshQuery(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=False)
+
+    tolerance: PositiveFloat = Field(default=0.01, description="Largest distance of the mesh from the surface.")
+    angular_tolerance: PositiveFloat = Field(0.5)
+    format: MeshFormat = Field(default="json", description="JSON (vertices, triangles, normals, uv), STL or GLB.")
+
+
+class JobResult(Response):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "model_id": "9f" * 32,
+                    "download_url": "/v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result",
+                    "format": "stl",
+                    "media_type": "model/stl",
+                    "size": 684,
+                    "report": {"import": {"solids": 1}, "export": {"triangles": 12}},
+                }
+            ]
+        }
+    )
+
+    model_id: str = Field(description="The uploaded file as a model: export it again in other formats.")
+    download_url: str
+    format: str
+    media_type: str
+    size: int = Field(description="Bytes of the converted file.")
+    report: dict[str, Any]
+
+
+class JobLinks(Response):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "self": "/v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10",
+                    "result": "/v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result",
+                }
+            ]
+        }
+    )
+
+    self: str
+    result: str
+
+
+class JobResponse(Response):
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={"examples": [JOB_EXAMPLE]},
+    )
+
+    id: str
+    kind: str
+    status: Literal["queued", "running", "succeeded", "failed"]
+    progress: float = Field(ge=0, le=1)
+    stage: str = Field(description="What the job is doing now.")
+    created_at: str
+    started_at: str | None
+    finished_at: str | None
+    error: ErrorDetail | None
+    result: JobResult | None
+    source: str | None = None
+    target: str | None = None
+    links: JobLinks
+
+
+class JobEnvelope(Response):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"job": JOB_EXAMPLE}]})
+
+    job: JobResponse
+
+
+class JobList(Response):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"jobs": [JOB_EXAMPLE]}]})
+
+    jobs: list[JobResponse]
+
+
+class HealthWorkers(Response):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"size": 2, "alive": 2, "busy": 1, "queued": 0}]})
+
+    size: int
+    alive: int
+    busy: int
+    queued: int
+
+
+class HealthResponse(Response):
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "status": "ok",
+                    "version": "0.1.0",
+                    "opencascade": "7.9.3",
+                    "ocp": "7.9.3.1.1",
+                    "jobs": "embedded",
+                    "workers": {"size": 2, "alive": 2, "busy": 0, "queued": 0},
+                }
+            ]
+        },
+    )
+
+    status: Literal["ok", "degraded"] = Field(description='"degraded" while no worker process is up.')
+    version: str
+    opencascade: str | None = Field(description="OpenCascade (OCCT) version the workers run.")
+    ocp: str | None = Field(description="Version of the OCP Python bindings.")
+    jobs: str = Field(description='Job backend: "embedded" or "celery".')
+    workers: HealthWorkers

@@ -1,0 +1,129 @@
+// Tab "Interpolation": data points, degree, parametrization; the curve through them (POST /v1/curves/interpolate),
+// drawn from POST /v1/curves/evaluate at evenly spaced parameters plus the data points' own parameters,
+// so the drawn polyline passes through every data point.
+
+import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, hide, parsePoints, post, showMessage } from "./api.js";
+import { Sketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
+import { setCurve } from "./store.js";
+
+const CURVE_SAMPLES = 400;
+const $ = (id) => document.getElementById(id);
+
+export function setupInterpolation() {
+  const state = { points: [], degree: 3, parametrization: "chord", closed: false };
+  const errors = new ErrorBoard(
+    [
+      [/^points/, "interp-points-error", null],
+      [/^degree/, "interp-degree-error", "interp-degree"],
+      [/^parametrization/, "interp-param-error", null],
+    ],
+    "interp-error",
+  );
+  const sketch = new Sketch($("interp-sketch"), {
+    prefix: "interp-point",
+    label: "data point",
+    pointClasses: ["data"],
+    onAdd: (xy) => {
+      state.points.push(xy);
+      updater.run();
+    },
+    onMove: (i, xy) => {
+      state.points[i] = xy;
+      updater.run();
+    },
+    onRemove: (i) => {
+      state.points.splice(i, 1);
+      updater.run();
+    },
+  });
+
+  const degreeSelect = $("interp-degree");
+  degreeOptions(degreeSelect, 7, state.degree);
+  degreeSelect.addEventListener("change", () => {
+    state.degree = Number(degreeSelect.value);
+    updater.run();
+  });
+  for (const radio of document.querySelectorAll('input[name="interp-param"]')) {
+    radio.addEventListener("change", () => {
+      state.parametrization = radio.value;
+      updater.run();
+    });
+  }
+  $("interp-closed").addEventListener("change", (event) => {
+    state.closed = event.target.checked;
+    updater.run();
+  });
+  const text = $("interp-points-text");
+  $("interp-points-apply").addEventListener("click", () => {
+    hide("interp-text-error");
+    try {
+      state.points = parsePoints(text.value);
+      text.removeAttribute("aria-invalid");
+      updater.run();
+    } catch (exc) {
+      text.setAttribute("aria-invalid", "true");
+      showMessage("interp-text-error", exc.message);
+    }
+  });
+  $("interp-clear").addEventListener("click", () => {
+    state.points = [];
+    updater.run();
+  });
+
+  function clearResult() {
+    sketch.setPath("interp-curve", [], "curve");
+    sketch.setPath("interp-control-polygon", [], "polygon fit");
+    sketch.setMarkers("control", [], "interp-control-point", "point fit");
+    $("interp-parameters").textContent = "";
+    $("interp-control-points").textContent = "";
+    $("interp-knots").textContent = "";
+  }
+
+  async function update() {
+    errors.clear();
+    sketch.setPoints(state.points);
+    if (document.activeElement !== text) text.value = formatPoints(state.points);
+    const m = state.points.length;
+    const p = state.degree;
+    const needed = Math.max(2, p + 1);
+    if (m < needed) {
+      clearResult();
+      setCurve("interpolation", null);
+      const hint = m === 0
+        ? "Click in the sketch to add data points."
+        : `Degree ${p} interpolation needs at least ${needed} points: add ${needed - m} more (or lower the degree).`;
+      sketch.setHint(m === 0 ? "Click to add data points" : "");
+      $("interp-sketch-hint").textContent = hint;
+      return;
+    }
+    sketch.setHint("");
+    $("interp-sketch-hint").textContent = `${m} data points, degree ${p}, ${state.parametrization} parameters.`;
+    const points = state.points.map((q) => [q[0], q[1]]);
+    try {
+      const fit = await post("/v1/curves/interpolate", {
+        points,
+        degree: p,
+        parametrization: state.parametrization,
+        closed: state.closed,
+      });
+      const [a, b] = domainOf(fit.curve);
+      const params = sampleParameters(a, b, CURVE_SAMPLES, fit.parameters);
+      const evaluation = await post("/v1/curves/evaluate", { curve: fit.curve, params });
+      sketch.setPath("interp-curve", evaluation.points, "curve");
+      sketch.setPath("interp-control-polygon", fit.curve.control_points, "polygon fit");
+      sketch.setMarkers("control", fit.curve.control_points, "interp-control-point", "point fit");
+      $("interp-parameters").textContent = fit.parameters.map((u) => fmt(u, 5)).join(", ");
+      $("interp-control-points").textContent = fit.curve.control_points.map((q) => `(${fmt(q[0], 4)}, ${fmt(q[1], 4)})`).join(" ");
+      $("interp-knots").textContent = fit.curve.knots.map((k) => fmt(k, 5)).join(", ");
+      setCurve("interpolation", fit.curve);
+    } catch (exc) {
+      if (!(exc instanceof ApiError)) throw exc;
+      clearResult();
+      setCurve("interpolation", null);
+      errors.show(exc);
+    }
+  }
+  const updater = new Coalescer(update, $("panel-interpolation"));
+  updater.run();
+  return { state, run: () => updater.run() };
+}

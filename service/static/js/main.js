@@ -1,0 +1,50 @@
+// The playground's entry point: tabs (ARIA tabs pattern, arrow keys, #hash), and the four programs.
+
+import { setupApproximation } from "./approximation.js";
+import { setupInterpolation } from "./interpolation.js";
+import { setupNurbs } from "./nurbs.js";
+import { setupRevolve } from "./revolve.js";
+
+const TABS = ["nurbs", "interpolation", "approximation", "revolve"];
+
+function start() {
+  const programs = {
+    nurbs: setupNurbs(),
+    interpolation: setupInterpolation(),
+    approximation: setupApproximation(),
+    revolve: setupRevolve(),
+  };
+  const buttons = TABS.map((name) => document.getElementById(`tab-${name}`));
+  let current = null;
+
+  function select(name, focus = false) {
+    if (!TABS.includes(name)) name = "nurbs";
+    if (current === name) return;
+    if (current) programs[current].deactivate?.();
+    current = name;
+    TABS.forEach((tab, i) => {
+      const active = tab === name;
+      buttons[i].setAttribute("aria-selected", String(active));
+      buttons[i].tabIndex = active ? 0 : -1;
+      document.getElementById(`panel-${tab}`).hidden = !active;
+    });
+    if (focus) buttons[TABS.indexOf(name)].focus();
+    if (location.hash !== `#${name}`) history.replaceState(null, "", `#${name}`);
+    programs[name].activate?.();
+  }
+
+  buttons.forEach((button, i) => {
+    button.addEventListener("click", () => select(TABS[i]));
+    button.addEventListener("keydown", (event) => {
+      const moves = { ArrowRight: 1, ArrowLeft: -1, Home: -i, End: TABS.length - 1 - i };
+      if (!(event.key in moves)) return;
+      event.preventDefault();
+      select(TABS[(i + moves[event.key] + TABS.length) % TABS.length], true);
+    });
+  });
+  window.addEventListener("hashchange", () => select(location.hash.slice(1)));
+  select(location.hash.slice(1) || "nurbs");
+  document.body.dataset.ready = "true";
+}
+
+start();

@@ -1,0 +1,434 @@
+"""The task functions the workers run: import, export, convert, verify, mesh.
+
+Every task is a plain function ``task(storage, progress, **params) -> dict``:
+inputs are storage keys and JSON-able options, outputs are storage keys and
+a JSON-able report, and ``progress(fraction, stage)`` reports how far it got.
+The embedded pool (:mod:`service.workers`) calls them in its worker processes;
+the scale-out backend (issue 6) calls the same functions from Celery tasks
+with its own storage and a progress callback that updates the task state.
+
+OpenCascade is imported lazily inside the tasks that need it, so the server
+process can import this module (for :func:`export_key`, :func:`save_model`,
+:func:`load_meta`) without loading OpenCascade.
+
+Models are stored losslessly (see :mod:`service.storage` for the layout):
+kernel faces, curves and an imported mesh as the model JSON of
+:mod:`service.model`, an imported B-rep as OpenCascade's BREP text next to
+it. Their id is ``service.model.model_digest``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import time
+from collections.abc import Callable, Mapping
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+
+from service.storage import NotFound, Storage, digest, get_json, put_json
+
+log = logging.getLogger("knotwork.tasks")
+
+Progress = Callable[[float, str], None]
+Task = Callable[..., dict[str, Any]]
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _no_progress(fraction: float, stage: str = "") -> None:
+    return None
+
+
+# -- keys --------------------------------------------------------------------
+def model_prefix(model_id: str) -> str:
+    return f"models/{model_id}"
+
+
+def normalize_options(fmt: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """The options that matter to ``fmt`` (its ``FormatInfo.options``), validated, with defaults filled in.
+
+    Raises ``ExchangeError`` (with the option's name as ``field``) for an
+    unknown format or a bad value. Pure: no OpenCascade.
+    """
+    from dataclasses import asdict
+
+    from service.exchange import FORMATS, ExchangeError, ExportOptions
+
+    info = FORMATS.get(fmt)
+    if info is None:
+        raise ExchangeError(f"format must be one of {', '.join(sorted(FORMATS))}, got {fmt!r}", "format")
+    if not info.can_export:
+        raise ExchangeError(f"{fmt} cannot be exported", "format")
+    known = {k: v for k, v in options.items() if v is not None}
+    checked = asdict(ExportOptions(**known))
+    return {name: checked[name] for name in info.options if name in checked and name != "timestamp"}
+
+
+def export_key(model_id: str, fmt: str, normalized: Mapping[str, Any]) -> str:
+    """Where the export of a model in a format with these (normalized) options is cached."""
+    from service.exchange import FORMATS
+
+    extension = FORMATS[fmt].extensions[0]
+    return f"{model_prefix(model_id)}/exports/{fmt}-{digest(dict(normalized))[:32]}{extension}"
+
+
+def mesh_key(model_id: str, tolerance: float, angular_tolerance: float, relative: bool) -> str:
+    return (
+        f"{model_prefix(model_id)}/meshes/"
+        f"{digest({'tolerance': tolerance, 'angular': angular_tolerance, 'relative': relative})[:32]}.json"
+    )
+
+
+# -- models ------------------------------------------------------------------
+def _color(value: Any) -> list[float] | None:
+    return None if value is None else [float(c) for c in value]
+
+
+def model_kind(model: Any) -> str:
+    if model.brep is not None:
+        return "brep"
+    if model.mesh is not None:
+        return "mesh"
+    return "geometry"
+
+
+def save_model(
+    storage: Storage, model: Any, report: Mapping[str, Any] | None = None, source: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """Store ``model`` under its digest; returns its metadata. Idempotent (same model, same id)."""
+    from service.model import model_digest
+
+    model_id = model_digest(model)
+    prefix = model_prefix(model_id)
+    if storage.exists(f"{prefix}/meta.json"):
+        return dict(get_json(storage, f"{prefix}/meta.json"))
+    body = {
+        "type": "model",
+        "name": model.name,
+        "faces": [face.to_dict() for face in model.faces],
+        "curves": [curve.to_dict() for curve in model.curves],
+        "color": _color(model.color),
+        "face_colors": [_color(c) for c in model.face_colors],
+    }
+    if model.mesh is not None:
+        body["mesh"] = {
+            "vertices": np.asarray(model.mesh.vertices).tolist(),
+            "triangles": np.asarray(model.mesh.triangles).tolist(),
+        }
+    put_json(storage, f"{prefix}/model.json", body)
+    if model.brep is not None:
+        storage.put_bytes(f"{prefix}/model.brep", bytes(model.brep))
+    meta = {
+        "id": model_id,
+        "name": model.name,
+        "kind": model_kind(model),
+        "faces": len(model.faces),
+        "curves": len(model.curves),
+        "color": _color(model.color),
+        "created_at": _now(),
+        "source": dict(source or {}),
+        "report": dict(report or {}),
+    }
+    if model.mesh is not None:
+        meta["triangles"] = int(np.asarray(model.mesh.triangles).shape[0])
+    put_json(storage, f"{prefix}/meta.json", meta)
+    return meta
+
+
+def load_meta(storage: Storage, model_id: str) -> dict[str, Any]:
+    """A stored model's metadata; :class:`NotFound` when there is none."""
+    return dict(get_json(storage, f"{model_prefix(model_id)}/meta.json"))
+
+
+def load_model(storage: Storage, model_id: str) -> Any:
+    """The stored model (raises :class:`NotFound`)."""
+    from service.model import Model, model_from_json, parse_color
+
+    prefix = model_prefix(model_id)
+    meta = load_meta(storage, model_id)
+    body = get_json(storage, f"{prefix}/model.json")
+    if meta["kind"] != "brep":
+        return model_from_json(body)
+    from geometry import BSplineCurve
+    from geometry.surface import BSplineSurface
+
+    return Model(
+        name=body["name"],
+        faces=tuple(BSplineSurface.from_dict(f) for f in body.get("faces", ())),
+        curves=tuple(BSplineCurve.from_dict(c) for c in body.get("curves", ())),
+        color=parse_color(body.get("color")),
+        face_colors=tuple(parse_color(c) for c in body.get("face_colors", ())),
+        brep=storage.get_bytes(f"{prefix}/model.brep"),
+    )
+
+
+# -- tasks -------------------------------------------------------------------
+def import_upload(
+    storage: Storage, progress: Progress, upload_key: str, source: str, name: str | None = None
+) -> dict[str, Any]:
+    """Import an uploaded file as a model (reused when the same bytes were imported as the same format)."""
+    from service.exchange import import_model
+
+    upload_digest = upload_key.rsplit("/", 1)[-1]
+    record_key = f"imports/{upload_digest}-{source}-{digest(name)[:16]}.json"
+    if storage.exists(record_key):
+        record = get_json(storage, record_key)
+        if storage.exists(f"{model_prefix(record['model_id'])}/meta.json"):
+            progress(0.5, "imported (cached)")
+            return {**record, "cached": True}
+    progress(0.05, "reading")
+    data = storage.get_bytes(upload_key)
+    progress(0.1, f"importing {source}")
+    result = import_model(data, source, name)
+    progress(0.45, "storing model")
+    meta = save_model(storage, result.model, result.report, {"upload": upload_key, "format": source})
+    record = {"model_id": meta["id"], "report": dict(result.report)}
+    put_json(storage, record_key, record)
+    progress(0.5, "imported")
+    return {**record, "cached": False}
+
+
+def export(
+    storage: Storage, progress: Progress, model_id: str, format: str, options: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """Export a stored model; the file lands at :func:`export_key` (served from there next time)."""
+    from service.exchange import ExportOptions, export_model
+
+    normalized = normalize_options(format, options or {})
+    key = export_key(model_id, format, normalized)
+    sidecar = key + ".json"
+    if storage.exists(key) and storage.exists(sidecar):
+        progress(1.0, "exported (cached)")
+        return {**get_json(storage, sidecar), "cached": True}
+    progress(0.55, "loading model")
+    model = load_model(storage, model_id)
+    progress(0.6, f"exporting {format}")
+    result = export_model(model, format, ExportOptions(**normalized))
+    storage.put_bytes(key, result.data)
+    info = {
+        "key": key,
+        "format": result.format,
+        "media_type": result.media_type,
+        "extension": result.extension,
+        "size": len(result.data),
+        "options": normalized,
+        "report": dict(result.report),
+    }
+    put_json(storage, sidecar, info)
+    progress(1.0, "exported")
+    return {**info, "cached": False}
+
+
+def convert(
+    storage: Storage,
+    progress: Progress,
+    upload_key: str,
+    source: str,
+    target: str,
+    options: Mapping[str, Any] | None = None,
+    name: str | None = None,
+) -> dict[str, Any]:
+    """Import an upload and export it as ``target``: ``{model_id, export: {...}, report}``."""
+    normalize_options(target, options or {})  # refuse bad options before the (slow) import
+    imported = import_upload(storage, progress, upload_key, source, name)
+    exported = export(storage, progress, imported["model_id"], target, options)
+    return {
+        "model_id": imported["model_id"],
+        "export": exported,
+        "report": {"import": imported["report"], "export": exported["report"]},
+    }
+
+
+def verify(storage: Storage, progress: Progress, geometry: Mapping[str, Any], samples: int) -> dict[str, Any]:
+    """The OpenCascade cross-check report of kernel geometry (``service.verify.verify``)."""
+    from service.verify import verify as cross_check
+
+    progress(0.1, "verifying")
+    report = cross_check(dict(geometry), samples)
+    progress(1.0, "verified")
+    return dict(report)
+
+
+def mesh_json(
+    vertices: Any,
+    triangles: Any,
+    normals: Any = None,
+    uv: Any = None,
+    face_index: Any = None,
+    max_deviation: float | None = None,
+    tolerance: float | None = None,
+) -> dict[str, Any]:
+    """The mesh JSON of the API (``MeshResponse``) from arrays."""
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    if not np.all(np.isfinite(v)):
+        from service.model import ModelError
+
+        raise ModelError("the mesh has non-finite vertices", "tolerance")
+
+    def rows(value: Any) -> Any:
+        return None if value is None else np.asarray(value).tolist()
+
+    return {
+        "vertices": v.tolist(),
+        "triangles": t.tolist(),
+        "normals": rows(normals),
+        "uv": rows(uv),
+        "face_index": rows(face_index),
+        "max_deviation": None if max_deviation is None or not np.isfinite(max_deviation) else float(max_deviation),
+        "tolerance": None if tolerance is None else float(tolerance),
+        "vertex_count": int(v.shape[0]),
+        "triangle_count": int(t.shape[0]),
+    }
+
+
+def mesh(
+    storage: Storage,
+    progress: Progress,
+    model_id: str,
+    tolerance: float,
+    angular_tolerance: float = 0.5,
+    relative: bool = False,
+    max_triangles: int | None = None,
+) -> dict[str, Any]:
+    """Triangulate a stored model (B-reps with OpenCascade's BRepMesh) into mesh JSON at :func:`mesh_key`."""
+    from service.exchange import ExportOptions
+    from service.exchange._export import make_mesh
+    from service.model import ModelError
+
+    key = mesh_key(model_id, tolerance, angular_tolerance, relative)
+    if storage.exists(key):
+        return {"key": key, "cached": True}
+    model = load_model(storage, model_id)
+    progress(0.2, "meshing")
+    data, _ = make_mesh(
+        model, ExportOptions(tolerance=tolerance, angular_tolerance=angular_tolerance, relative=relative)
+    )
+    count = int(np.asarray(data.triangles).shape[0])
+    if max_triangles is not None and count > max_triangles:
+        raise ModelError(
+            f"tolerance: the mesh has {count} triangles, above the budget of {max_triangles}; use a coarser tolerance",
+            "tolerance",
+        )
+    put_json(
+        storage,
+        key,
+        mesh_json(data.vertices, data.triangles, data.normals, None, data.face_index, data.deviation, data.tolerance),
+    )
+    progress(1.0, "meshed")
+    return {"key": key, "triangles": count, "cached": False}
+
+
+def model_geometry(storage: Storage, progress: Progress, model_id: str) -> dict[str, Any]:
+    """The kernel JSON of an imported model (a B-rep becomes one NURBS face per face); stored next to it."""
+    from service.model import model_to_json
+
+    key = f"{model_prefix(model_id)}/geometry.json"
+    if not storage.exists(key):
+        put_json(storage, key, model_to_json(load_model(storage, model_id)))
+    return {"key": key}
+
+
+def warmup() -> dict[str, Any]:
+    """Load OpenCascade and the kernels in a fresh worker; returns what it loaded (versions)."""
+    info: dict[str, Any] = {}
+    start = time.perf_counter()
+    try:
+        import OCP
+
+        info["ocp"] = str(getattr(OCP, "__version__", ""))
+        import service.exchange  # noqa: F401  (loads the format modules)
+    except Exception as exc:  # a worker without OpenCascade still serves the kernel tasks
+        log.warning("OpenCascade warm-up failed: %s", exc)
+    try:
+        import geometry
+
+        geometry.warmup()
+    except Exception as exc:
+        log.warning("kernel warm-up failed: %s", exc)
+    info["warmup_seconds"] = round(time.perf_counter() - start, 3)
+    return info
+
+
+# -- test-only tasks (KNOTWORK_TEST_TASKS=1) --------------------------------
+def _test_crash(storage: Storage, progress: Progress, signal_number: int = int(signal.SIGSEGV)) -> dict[str, Any]:
+    """Kill the worker process running it (as a C++ crash in OpenCascade would)."""
+    progress(0.1, "about to crash")
+    os.kill(os.getpid(), signal_number)
+    time.sleep(10)
+    return {}
+
+
+def _test_sleep(storage: Storage, progress: Progress, seconds: float = 1.0, steps: int = 10) -> dict[str, Any]:
+    """Sleep ``seconds`` in ``steps``, reporting progress after each (a hang when past the time limit)."""
+    for i in range(steps):
+        time.sleep(seconds / steps)
+        progress((i + 1) / steps, f"step {i + 1} of {steps}")
+    return {"slept": seconds}
+
+
+def _test_allocate(storage: Storage, progress: Progress, mib: int = 1024) -> dict[str, Any]:
+    """Touch ``mib`` MiB (over the memory limit it raises MemoryError in the worker)."""
+    block = np.ones(mib * 1024 * 1024 // 8)
+    return {"sum": float(block[:10].sum())}
+
+
+def _test_fail(storage: Storage, progress: Progress) -> dict[str, Any]:
+    raise RuntimeError("a bug inside a task")
+
+
+def _test_echo(storage: Storage, progress: Progress, value: Any = None) -> dict[str, Any]:
+    progress(1.0, "echoed")
+    return {"value": value, "pid": os.getpid()}
+
+
+TASKS: Mapping[str, Task] = {
+    "import_upload": import_upload,
+    "export": export,
+    "convert": convert,
+    "verify": verify,
+    "mesh": mesh,
+    "model_geometry": model_geometry,
+}
+
+TEST_TASKS: Mapping[str, Task] = {
+    "test_crash": _test_crash,
+    "test_sleep": _test_sleep,
+    "test_allocate": _test_allocate,
+    "test_fail": _test_fail,
+    "test_echo": _test_echo,
+}
+
+
+def registry(test_tasks: bool = False) -> dict[str, Task]:
+    """The tasks a worker may run; the test tasks only when ``test_tasks`` (``KNOTWORK_TEST_TASKS=1``)."""
+    tasks = dict(TASKS)
+    if test_tasks:
+        tasks.update(TEST_TASKS)
+    return tasks
+
+
+__all__ = [
+    "NotFound",
+    "TASKS",
+    "TEST_TASKS",
+    "convert",
+    "export",
+    "export_key",
+    "import_upload",
+    "load_meta",
+    "load_model",
+    "mesh",
+    "model_geometry",
+    "normalize_options",
+    "registry",
+    "save_model",
+    "verify",
+    "warmup",
+]
