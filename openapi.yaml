@@ -6,7 +6,8 @@ info:
     \ store geometry (content-addressed ids), export it as STEP, IGES, BREP, STL, OBJ, PLY,\n  glTF (GLB), 3MF, AMF, VRML;\
     \ exports are cached.\n* **Conversions** (asynchronous jobs): upload a STEP/IGES/BREP/STL/... file, poll the job, download\
     \ the result.\n\nErrors are `{\"error\": {\"code\", \"message\", \"field\"}}`; `field` names the request field at fault.\n\
-    When the server has an API key, send it as `X-API-Key` (every route but `/healthz`).\n"
+    When the server has an API key, send it as `X-API-Key` (every API route but `/healthz`; the\nplayground's page and static\
+    \ files load without it and the page asks for the key).\n"
   version: 0.1.0
 paths:
   /healthz:

@@ -48,6 +48,16 @@ ROUTERS: list[APIRouter] = [
 #: Paths open without the API key.
 OPEN_PATHS = frozenset({"/healthz"})
 
+#: The playground's static files (the page, its modules, three.js) are open too: a browser cannot send
+#: a header when it loads a page. The page asks for the key and sends it with every API call it makes.
+OPEN_STATIC = frozenset({"/"})
+OPEN_STATIC_PREFIXES = ("/playground/", "/vendor/")
+
+
+def is_open(path: str) -> bool:
+    """True for the paths served without the API key."""
+    return path in OPEN_PATHS or path in OPEN_STATIC or path.startswith(OPEN_STATIC_PREFIXES)
+
 #: Multipart framing allowed on top of the upload limit (boundaries, part headers, form fields).
 MULTIPART_OVERHEAD = 256 * 1024
 
@@ -61,19 +71,20 @@ Knotwork's own NURBS kernel and CAD exchange over HTTP.
 * **Conversions** (asynchronous jobs): upload a STEP/IGES/BREP/STL/... file, poll the job, download the result.
 
 Errors are `{"error": {"code", "message", "field"}}`; `field` names the request field at fault.
-When the server has an API key, send it as `X-API-Key` (every route but `/healthz`).
+When the server has an API key, send it as `X-API-Key` (every API route but `/healthz`; the
+playground's page and static files load without it and the page asks for the key).
 """
 
 
 class APIKeyMiddleware:
-    """401 unless ``X-API-Key`` matches (constant-time compare); ``/healthz`` stays open."""
+    """401 unless ``X-API-Key`` matches (constant-time compare); ``/healthz`` and the playground's files stay open."""
 
     def __init__(self, app: ASGIApp, key: str | None) -> None:
         self.app = app
         self.key = None if key is None else key.encode("utf-8")
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if self.key is None or scope["type"] != "http" or scope.get("path") in OPEN_PATHS:
+        if self.key is None or scope["type"] != "http" or is_open(scope.get("path", "")):
             await self.app(scope, receive, send)
             return
         supplied = b""

@@ -36,7 +36,8 @@ class Settings(BaseSettings):
     )
     api_key: SecretStr | None = Field(
         default=None,
-        description="When set, every route but /healthz requires this value in the `X-API-Key` header.",
+        description="When set, every API route but /healthz requires this value in the `X-API-Key` header "
+        "(the playground's page and static files stay open; the page asks for the key).",
     )
     log_level: str = Field(default="info", description="Python logging level of the JSON logs.")
 

@@ -25,18 +25,53 @@ async function parseError(response) {
   return new ApiError(response.status, "http_error", `the server answered ${response.status} ${response.statusText}`, null);
 }
 
+// A server started with KNOTWORK_API_KEY wants the key on every API call. The page's files are served
+// without it; the key the user types is kept for this tab only (sessionStorage) and sent as X-API-Key.
+const KEY_STORAGE = "knotwork-api-key";
+
+export function apiKey() {
+  try {
+    return sessionStorage.getItem(KEY_STORAGE) || "";
+  } catch {
+    return "";
+  }
+}
+
+export function setApiKey(key) {
+  try {
+    if (key) sessionStorage.setItem(KEY_STORAGE, key);
+    else sessionStorage.removeItem(KEY_STORAGE);
+  } catch {
+    // storage disabled: the key lasts as long as this page
+  }
+  memoryKey = key;
+}
+
+let memoryKey = "";
+
+function headers(json) {
+  const result = json ? { "Content-Type": "application/json" } : {};
+  const key = apiKey() || memoryKey;
+  if (key) result["X-API-Key"] = key;
+  return result;
+}
+
 async function send(method, path, { body, signal, as = "json" } = {}) {
   let response;
   try {
     response = await fetch(path, {
       method,
-      headers: body === undefined ? {} : { "Content-Type": "application/json" },
+      headers: headers(body !== undefined),
       body: body === undefined ? undefined : JSON.stringify(body),
       signal,
     });
   } catch (exc) {
     if (exc && exc.name === "AbortError") throw exc;
     throw new ApiError(0, "network", "the service cannot be reached", null);
+  }
+  if (response.status === 401) {
+    // The page shows its API key field (main.js) and the caller shows the message where it belongs.
+    document.dispatchEvent(new CustomEvent("knotwork:unauthorized"));
   }
   if (!response.ok) throw await parseError(response);
   if (as === "json") return response.json();
@@ -47,6 +82,30 @@ async function send(method, path, { body, signal, as = "json" } = {}) {
 
 export const post = (path, body, options = {}) => send("POST", path, { ...options, body });
 export const get = (path, options = {}) => send("GET", path, options);
+
+// True when API calls carry a key: plain download links cannot, so downloads then go through fetch.
+export const hasApiKey = () => Boolean(apiKey() || memoryKey);
+
+// Downloads `path` with the API key and saves it under the server's file name.
+export async function download(path) {
+  let response;
+  try {
+    response = await fetch(path, { headers: headers(false) });
+  } catch {
+    throw new ApiError(0, "network", "the service cannot be reached", null);
+  }
+  if (!response.ok) throw await parseError(response);
+  const disposition = response.headers.get("Content-Disposition") || "";
+  const match = disposition.match(/filename="?([^";]+)"?/);
+  const url = URL.createObjectURL(await response.blob());
+  const link = document.createElement("a");
+  link.href = url;
+  link.download = match ? match[1] : path.split("/").pop();
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
+}
 
 // Runs `task` so that at most one is in flight: changes made meanwhile (a drag) are coalesced into one more run.
 // While it works, `element.dataset.busy` is "true" (tests and styles can wait for "false").

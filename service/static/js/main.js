@@ -1,5 +1,6 @@
 // The playground's entry point: tabs (ARIA tabs pattern, arrow keys, #hash), and the four programs.
 
+import { setApiKey } from "./api.js";
 import { setupApproximation } from "./approximation.js";
 import { setupInterpolation } from "./interpolation.js";
 import { setupNurbs } from "./nurbs.js";
@@ -43,6 +44,21 @@ function start() {
     });
   });
   window.addEventListener("hashchange", () => select(location.hash.slice(1)));
+
+  // A server with an API key answers 401: ask for the key, keep it for this tab and start again with it
+  // (a reload: every program then makes its first calls with the key).
+  const keyForm = document.getElementById("api-key-form");
+  document.addEventListener("knotwork:unauthorized", () => {
+    if (keyForm.hidden) {
+      keyForm.hidden = false;
+      document.getElementById("api-key").focus();
+    }
+  });
+  keyForm.addEventListener("submit", (event) => {
+    event.preventDefault();
+    setApiKey(document.getElementById("api-key").value.trim());
+    location.reload();
+  });
   select(location.hash.slice(1) || "nurbs");
   document.body.dataset.ready = "true";
 }

@@ -2,7 +2,7 @@
 // (POST /v1/surfaces/revolve), stored as a model (POST /v1/models), shown from its GLB mesh
 // (GET /v1/models/{id}/mesh?format=glb&tolerance=...) and downloadable as STEP, IGES, STL and GLB.
 
-import { ApiError, Coalescer, ErrorBoard, fmt, get, post, showMessage } from "./api.js";
+import { ApiError, Coalescer, ErrorBoard, download, fmt, get, hasApiKey, post, showMessage } from "./api.js";
 import { getCurve, latestTab, onCurve } from "./store.js";
 import { Viewer } from "./viewer.js";
 
@@ -107,6 +107,20 @@ export function setupRevolve() {
     $("revolve-model").textContent = model ? `Model ${model.id.slice(0, 12)}…` : "";
   }
   setDownloads(null);
+  // A keyed server: a plain link cannot send X-API-Key, so the file is fetched with it instead.
+  for (const format of FORMATS) {
+    const link = document.querySelector(`[data-testid="download-${format}"]`);
+    link.addEventListener("click", async (event) => {
+      if (!hasApiKey() || !link.href) return;
+      event.preventDefault();
+      try {
+        await download(link.href);
+      } catch (exc) {
+        if (exc instanceof ApiError) errors.show(exc);
+        else throw exc;
+      }
+    });
+  }
 
   async function revolve() {
     errors.clear();
