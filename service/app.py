@@ -16,7 +16,7 @@ from __future__ import annotations
 import hmac
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Any, cast
+from typing import Any
 
 from fastapi import APIRouter, FastAPI
 from fastapi.openapi.utils import get_openapi
@@ -31,7 +31,7 @@ from service.logging import Counters, ErrorCounter, RequestContextMiddleware, Re
 from service.settings import Settings, knotwork_version
 from service.storage import storage_from_url
 from service.web import mount_playground
-from service.workers import WorkerPool
+from service.workers import TaskExecutor, WorkerPool
 
 #: Every router of the API, in the order the docs list them.
 ROUTERS: list[APIRouter] = [
@@ -132,13 +132,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     configure_logging(settings.log_level)
     storage = storage_from_url(settings.storage_url, settings.storage_dir)
-    pool: WorkerPool
+    pool: TaskExecutor
     if settings.broker_url:
-        # Scale-out: this node runs no OpenCascade; synchronous tasks go to Celery workers. The executor
-        # implements the part of WorkerPool the routes use (submit, stats, worker_info, started, start, stop).
+        # Scale-out: this node runs no OpenCascade; synchronous tasks go to Celery workers.
         from service.jobs.celery import create_executor
 
-        pool = cast(WorkerPool, create_executor(settings, storage))
+        pool = create_executor(settings, storage)
     else:
         pool = WorkerPool(
             settings.workers,

@@ -22,11 +22,11 @@ from service.workers import (
     MemoryLimitExceeded,
     PoolClosed,
     PoolFull,
+    TaskExecutor,
     TaskFailed,
     TaskInvalid,
     TaskTimeout,
     WorkerCrashed,
-    WorkerPool,
 )
 
 
@@ -36,7 +36,7 @@ class Services:
 
     settings: Settings
     storage: Storage
-    pool: WorkerPool
+    pool: TaskExecutor
     runner: JobRunner
     metrics: RequestMetrics
     counters: Counters

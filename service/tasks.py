@@ -298,8 +298,7 @@ def mesh(
     max_triangles: int | None = None,
 ) -> dict[str, Any]:
     """Triangulate a stored model (B-reps with OpenCascade's BRepMesh) into mesh JSON at :func:`mesh_key`."""
-    from service.exchange import ExportOptions
-    from service.exchange._export import make_mesh
+    from service.exchange import ExportOptions, mesh_model
     from service.model import ModelError
 
     key = mesh_key(model_id, tolerance, angular_tolerance, relative)
@@ -307,7 +306,8 @@ def mesh(
         return {"key": key, "cached": True}
     model = load_model(storage, model_id)
     progress(0.2, "meshing")
-    data, _ = make_mesh(
+    # mesh_model meshes imported B-reps in the sandbox, like every OpenCascade step on imported data.
+    data, _ = mesh_model(
         model, ExportOptions(tolerance=tolerance, angular_tolerance=angular_tolerance, relative=relative)
     )
     count = int(np.asarray(data.triangles).shape[0])

@@ -17,13 +17,13 @@ from .embedded import EmbeddedJobRunner
 if TYPE_CHECKING:
     from service.settings import Settings
     from service.storage import Storage
-    from service.workers import WorkerPool
+    from service.workers import TaskExecutor
 
 #: Task names that may run as jobs through the public API.
 JOB_KINDS = frozenset({"convert"})
 
 
-def create_runner(settings: Settings, storage: Storage, pool: WorkerPool) -> JobRunner:
+def create_runner(settings: Settings, storage: Storage, pool: TaskExecutor) -> JobRunner:
     """The job runner the settings ask for."""
     if settings.broker_url:
         try:

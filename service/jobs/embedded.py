@@ -29,7 +29,7 @@ from service.workers import (
     PoolClosed,
     PoolFull,
     TaskError,
-    WorkerPool,
+    TaskExecutor,
 )
 
 from .base import Job, JobBackendUnavailable, JobError, JobLimitReached, JobStatus
@@ -88,13 +88,13 @@ def _owner_alive(owner: str) -> bool:
 
 
 class EmbeddedJobRunner:
-    """:class:`~service.jobs.base.JobRunner` over SQLite and a :class:`~service.workers.WorkerPool`.
+    """:class:`~service.jobs.base.JobRunner` over SQLite and a task executor (:class:`~service.workers.WorkerPool`).
 
     Parameters
     ----------
     database : Path
         The SQLite file (created if missing).
-    pool : WorkerPool
+    pool : TaskExecutor
         Runs the tasks.
     time_limit : float
         Seconds each job may run.
@@ -105,7 +105,7 @@ class EmbeddedJobRunner:
     """
 
     def __init__(
-        self, database: Path, pool: WorkerPool, *, time_limit: float, max_active: int, kinds: set[str] | None = None
+        self, database: Path, pool: TaskExecutor, *, time_limit: float, max_active: int, kinds: set[str] | None = None
     ) -> None:
         self.database = Path(database)
         self.pool = pool

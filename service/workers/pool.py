@@ -36,7 +36,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, Protocol
 
 from service.storage import Storage
 
@@ -101,6 +101,37 @@ class PoolFull(Exception):
 
 class PoolClosed(Exception):
     """The pool has been stopped."""
+
+
+class TaskExecutor(Protocol):
+    """What the routes and the embedded job runner need of whatever runs tasks.
+
+    :class:`WorkerPool` (local worker processes) and the scale-out
+    ``CeleryExecutor`` (:mod:`service.jobs.celery`) both implement it.
+    """
+
+    @property
+    def started(self) -> bool: ...
+
+    def start(self) -> None: ...
+
+    def stop(self, timeout: float = 10.0) -> None: ...
+
+    def submit(
+        self,
+        name: str,
+        kwargs: dict[str, Any] | None = None,
+        *,
+        time_limit: float | None = None,
+        progress: ProgressCallback | None = None,
+        priority: int = PRIORITY_SYNC,
+        request_id: str | None = None,
+        on_start: Callable[[], None] | None = None,
+    ) -> Future[Any]: ...
+
+    def stats(self) -> PoolStats: ...
+
+    def worker_info(self) -> dict[str, Any]: ...
 
 
 @dataclass(order=True)
