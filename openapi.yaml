@@ -705,10 +705,10 @@ paths:
         required: false
         schema:
           type: boolean
-          description: 'Mesh formats: tolerance relative to each edge''s size.'
+          description: 'Mesh formats: tolerance as a fraction of the model''s bounding-box diagonal.'
           default: false
           title: Relative
-        description: 'Mesh formats: tolerance relative to each edge''s size.'
+        description: 'Mesh formats: tolerance as a fraction of the model''s bounding-box diagonal.'
       - name: angular_tolerance
         in: query
         required: false
@@ -740,6 +740,19 @@ paths:
           default: knotwork
           title: Mesher
         description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
+      - name: timestamp
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            maxLength: 40
+          - type: 'null'
+          description: 'STEP, IGES, 3MF: the time stamp written in the file (ISO 8601 local date-time such as 2024-01-01T00:00:00)
+            for byte-reproducible output; the export''s own time by default.'
+          title: Timestamp
+        description: 'STEP, IGES, 3MF: the time stamp written in the file (ISO 8601 local date-time such as 2024-01-01T00:00:00)
+          for byte-reproducible output; the export''s own time by default.'
       responses:
         '200':
           description: The file, as an attachment.
@@ -1021,6 +1034,11 @@ paths:
                   - occ
                   title: Mesher
                   default: knotwork
+                timestamp:
+                  type: string
+                  maxLength: 40
+                  title: Timestamp
+                  description: 'STEP, IGES, 3MF: fixed time stamp (ISO 8601 local date-time) for byte-reproducible results.'
               additionalProperties: false
               type: object
               required:

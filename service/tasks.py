@@ -67,7 +67,8 @@ def normalize_options(fmt: str, options: Mapping[str, Any]) -> dict[str, Any]:
         raise ExchangeError(f"{fmt} cannot be exported", "format")
     known = {k: v for k, v in options.items() if v is not None}
     checked = asdict(ExportOptions(**known))
-    return {name: checked[name] for name in info.options if name in checked and name != "timestamp"}
+    # A fixed timestamp changes the bytes, so it is part of the cache key; without one the export's own time is used.
+    return {name: checked[name] for name in info.options if name in checked and checked[name] is not None}
 
 
 def export_key(model_id: str, fmt: str, normalized: Mapping[str, Any]) -> str:

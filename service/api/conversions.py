@@ -69,6 +69,11 @@ class ConversionForm(BaseModel):
     angular_tolerance: float = Field(default=0.5, gt=0, allow_inf_nan=False)
     ascii: bool = False
     mesher: Mesher = "knotwork"
+    timestamp: str | None = Field(
+        default=None,
+        max_length=40,
+        description="STEP, IGES, 3MF: fixed time stamp (ISO 8601 local date-time) for byte-reproducible results.",
+    )
 
     def options(self) -> dict[str, Any]:
         return {
@@ -80,6 +85,7 @@ class ConversionForm(BaseModel):
             "angular_tolerance": self.angular_tolerance,
             "ascii": self.ascii,
             "mesher": self.mesher,
+            "timestamp": self.timestamp,
         }
 
 

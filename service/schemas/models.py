@@ -129,13 +129,21 @@ class ExportQuery(BaseModel):
     unit: Unit = Field(default="mm", description="Length unit written to STEP / IGES.")
     iges_mode: IgesMode = Field(default="faces", description="IGES: trimmed faces (144) or B-rep solids (186).")
     tolerance: PositiveFloat = Field(default=0.01, description="Mesh formats: largest distance from the surface.")
-    relative: bool = Field(default=False, description="Mesh formats: tolerance relative to each edge's size.")
+    relative: bool = Field(
+        default=False, description="Mesh formats: tolerance as a fraction of the model's bounding-box diagonal."
+    )
     angular_tolerance: PositiveFloat = Field(
         default=0.5, description="Mesh formats: radians between neighbouring normals."
     )
     ascii: bool = Field(default=False, description="STL / PLY: text instead of binary.")
     mesher: Mesher = Field(
         default="knotwork", description="Mesh formats: Knotwork's tessellator or OpenCascade's BRepMesh."
+    )
+    timestamp: str | None = Field(
+        default=None,
+        max_length=40,
+        description="STEP, IGES, 3MF: the time stamp written in the file (ISO 8601 local date-time such as "
+        "2024-01-01T00:00:00) for byte-reproducible output; the export's own time by default.",
     )
 
     def options(self) -> dict[str, Any]:
@@ -148,6 +156,7 @@ class ExportQuery(BaseModel):
             "angular_tolerance": self.angular_tolerance,
             "ascii": self.ascii,
             "mesher": self.mesher,
+            "timestamp": self.timestamp,
         }
 
 

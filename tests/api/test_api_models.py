@@ -224,12 +224,32 @@ def test_ring_step_has_a_curve(client, ring_model) -> None:
 @pytest.mark.parametrize(
     ("query", "field"),
     [("schema=AP999", "schema"), ("unit=furlong", "unit"), ("tolerance=-1", "tolerance"),
-     ("tolerance=nan", "tolerance"), ("ascii=maybe", "ascii"), ("iges_mode=wire", "iges_mode")],
+     ("tolerance=nan", "tolerance"), ("ascii=maybe", "ascii"), ("iges_mode=wire", "iges_mode"),
+     ("timestamp=yesterday", "timestamp"), ("timestamp=1970-01-01T00:00:00", "timestamp")],
 )
 def test_export_option_errors(client, ring_model, query, field) -> None:
     response = client.get(f"/v1/models/{ring_model['id']}/export/step?{query}")
     assert response.status_code == 422, response.text
     assert error_of(response)["field"] == field
+
+
+def test_a_fixed_timestamp_gives_reproducible_step_and_iges(client) -> None:
+    stamp = "2024-05-06T07:08:09"
+    curve = client.post("/v1/curves/circle", json={"center": [3, 1, 4], "radius": 1.5}).json()["curve"]
+    files = {}
+    for attempt in range(2):
+        model = client.post("/v1/models", json={"geometry": curve, "name": "stamped"}).json()
+        for fmt in ("step", "iges"):
+            response = client.get(f"/v1/models/{model['id']}/export/{fmt}?timestamp={stamp}")
+            assert response.status_code == 200, response.text
+            files[attempt, fmt] = response.content
+        # deleting the model drops its cached exports: the second round really exports again
+        assert client.delete(f"/v1/models/{model['id']}").status_code == 204
+    assert files[0, "step"] == files[1, "step"] and files[0, "iges"] == files[1, "iges"]
+    assert b"'2024-05-06T07:08:09'" in files[0, "step"]
+    model = client.post("/v1/models", json={"geometry": curve, "name": "stamped"}).json()
+    other = client.get(f"/v1/models/{model['id']}/export/step?timestamp=2025-01-01T00:00:00").content
+    assert b"'2025-01-01T00:00:00'" in other and other != files[0, "step"]
 
 
 def test_unknown_format(client, ring_model) -> None:
