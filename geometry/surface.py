@@ -9,14 +9,16 @@ whose control points are curves").
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from math import comb
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels, _parallel, _surface_kernels, modify
-from .basis import _check_order, basis_functions, check_parameters
+from .basis import _check_order, basis_function_derivatives, basis_functions, check_parameters
 from .curve import BSplineCurve, _check_times, _multiplicity_exact, _snap_runs
 from .errors import ControlPointsError, FormatError, KnotVectorError, ParameterError, WeightsError
 from .knots import check_degree, check_knots, is_clamped
@@ -758,8 +760,8 @@ class BSplineSurface:
         )
 
     # -- integrals -----------------------------------------------------------
-    def _quadrature(self, nodes: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Gauss-Legendre points ``(u, v)`` and weights covering every knot span pair."""
+    def _quadrature_nodes(self, nodes: int) -> tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+        """Gauss-Legendre nodes and weights on every knot span, per direction: ``((tu, wu), (tv, wv))``."""
         x, w = np.polynomial.legendre.leggauss(nodes)
 
         def direction(knots: FloatArray, domain: tuple[float, float]) -> tuple[FloatArray, FloatArray]:
@@ -768,41 +770,95 @@ class BSplineSurface:
             lo, hi = breaks[:-1, None], breaks[1:, None]
             t = (0.5 * (hi - lo) * x + 0.5 * (hi + lo)).reshape(-1)
             weights = (0.5 * (hi - lo) * w).reshape(-1)
-            return np.clip(t, a, b), weights
+            return np.ascontiguousarray(np.clip(t, a, b)), weights
 
-        tu, wu = direction(self.knots_u, self.domain_u)
-        tv, wv = direction(self.knots_v, self.domain_v)
-        uu, vv = np.meshgrid(tu, tv, indexing="ij")
-        return uu.reshape(-1), vv.reshape(-1), np.outer(wu, wv).reshape(-1)
+        return direction(self.knots_u, self.domain_u), direction(self.knots_v, self.domain_v)
 
-    def _integrate(self, integrand: str, nodes: int | None) -> float:
-        """Gauss-Legendre quadrature over every knot span pair of the surface.
+    def _first_derivative_rows(self, tu: FloatArray, tv: FloatArray) -> Iterator[tuple[slice, FloatArray]]:
+        """``S``, ``S_u``, ``S_v`` on the grid ``tu x tv``, a block of ``tu`` rows at a time.
 
-        With ``nodes`` given, that many per span and direction. Otherwise the
-        count doubles from 16 until two successive results agree to
-        ``QUADRATURE_RTOL`` (at most 256 nodes).
+        Yields ``(rows, ders)`` with ``ders`` of shape ``(3, len(rows), len(tv), dim)``. The grid
+        shares the basis work: each direction's basis functions and first derivatives are computed
+        once (A2.3) and the net is contracted one direction after the other, instead of evaluating
+        every point on its own. For NURBS the quotient rule (A4.4) is applied to the homogeneous
+        derivatives.
+        """
+        pu, pv = self.degree_u, self.degree_v
+        spans_u, ders_u = basis_function_derivatives(self.knots_u, pu, tu, 1)
+        spans_v, ders_v = basis_function_derivatives(self.knots_v, pv, tv, 1)
+        n_v = self._cpts.shape[1]
+        width = self._cpts.shape[2]
+        columns = (spans_v[:, None] - pv + np.arange(pv + 1)).reshape(-1)
+        rows_v = np.repeat(np.arange(tv.size), pv + 1)
+        basis_v = [
+            scipy.sparse.csr_array((ders_v[:, k, :].reshape(-1), (rows_v, columns)), shape=(tv.size, n_v))
+            for k in (0, 1)
+        ]
+        flat = self._cpts.reshape(self._cpts.shape[0], n_v * width)
+        # Rows per block: keep the (rows, len(tv), width) arrays to a few million numbers.
+        block = max(1, min(tu.size, 4_000_000 // max(1, tv.size * width * (pu + 1))))
+        offsets = np.arange(pu + 1)
+        for start in range(0, tu.size, block):
+            rows = slice(start, min(start + block, tu.size))
+            index = spans_u[rows, None] - pu + offsets
+            gathered = flat[index]  # (b, pu + 1, n_v * width)
+            along_u = [np.einsum("br,brc->bc", ders_u[rows, k, :], gathered) for k in (0, 1)]
+            count = index.shape[0]
+            out = np.empty((3, count, tv.size, width))
+            for slot, (k, l) in enumerate(((0, 0), (1, 0), (0, 1))):
+                t = along_u[k].reshape(count, n_v, width).transpose(1, 0, 2).reshape(n_v, count * width)
+                out[slot] = (basis_v[l] @ t).reshape(tv.size, count, width).transpose(1, 0, 2)
+            if self.is_rational:
+                w = out[..., -1:]
+                point = out[0, ..., :-1] / w[0]
+                du = (out[1, ..., :-1] - w[1] * point) / w[0]
+                dv = (out[2, ..., :-1] - w[2] * point) / w[0]
+                yield rows, np.stack((point, du, dv))
+            else:
+                yield rows, out
+
+    def _integrals(self, nodes: int) -> FloatArray:
+        """Area, 3 x signed volume, the area moments and the volume moments, by one quadrature.
+
+        ``[A, V3, Mx, My, Mz, Qx, Qy, Qz]`` with ``A = int |N|``, ``V3 = int S . N``,
+        ``M = int S |N|`` and ``Q_i = int S_i^2 N_i`` where ``N = S_u x S_v`` and the integrals
+        run over the parameter domain.
+        """
+        (tu, wu), (tv, wv) = self._quadrature_nodes(nodes)
+        total = np.zeros(8)
+        for rows, ders in self._first_derivative_rows(tu, tv):
+            point, du, dv = ders
+            normal = np.cross(du, dv)
+            length = np.linalg.norm(normal, axis=-1)
+            weight = wu[rows, None] * wv[None, :]
+            total[0] += np.sum(weight * length)
+            total[1] += np.sum(weight * np.einsum("abi,abi->ab", point, normal))
+            total[2:5] += np.einsum("ab,abi->i", weight * length, point)
+            total[5:8] += np.einsum("ab,abi->i", weight, point * point * normal)
+        return total
+
+    def _converged_integrals(self, nodes: int | None) -> FloatArray:
+        """:meth:`_integrals` with ``nodes`` per span, or from 16 nodes up by half until two agree to ``QUADRATURE_RTOL``.
+
+        At most 256 nodes. The integrand is analytic on each span pair (a square root or a
+        rational function is integrated exactly by no fixed count, but converges fast).
         """
         if self.dim != 3:
-            raise ControlPointsError(f"{integrand} needs a 3D surface", "control_points")
-
-        def once(count: int) -> float:
-            u, v, w = self._quadrature(count)
-            ders = self._derivatives(np.ascontiguousarray(u), np.ascontiguousarray(v), 1)
-            normal = np.cross(ders[1, 0], ders[0, 1])
-            if integrand == "area":
-                return float(np.sum(w * np.linalg.norm(normal, axis=1)))
-            return float(np.sum(w * np.einsum("ij,ij->i", ders[0, 0], normal)) / 3.0)
-
+            raise ControlPointsError("integrals need a 3D surface", "control_points")
         if nodes is not None:
             if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or not 1 <= nodes <= 1024:
                 raise ParameterError(f"nodes must be an integer in [1, 1024], got {nodes!r}", "nodes")
-            return once(int(nodes))
+            return self._integrals(int(nodes))
         count = 16
-        previous = once(count)
+        previous = self._integrals(count)
         while count < 256:
-            count *= 2
-            current = once(count)
-            if abs(current - previous) <= QUADRATURE_RTOL * max(abs(current), 1e-300):
+            # Growing by half (not doubling) confirms a converged result at a third of the cost.
+            count = min(256, count + count // 2)
+            current = self._integrals(count)
+            # each quantity against its own size; the moments also against the area times the net's extent
+            scale = np.abs(current)
+            scale[2:] = np.maximum(scale[2:], abs(current[0]) * float(np.max(np.abs(self.control_points))))
+            if np.all(np.abs(current - previous) <= QUADRATURE_RTOL * np.maximum(scale, 1e-300)):
                 return current
             previous = current
         return previous
@@ -810,20 +866,35 @@ class BSplineSurface:
     def area(self, nodes: int | None = None) -> float:
         """Surface area ``integral |S_u x S_v| du dv`` by Gauss-Legendre quadrature on every knot span.
 
-        ``nodes`` per span and direction, or by default doubled from 16 until
-        two results agree to ``QUADRATURE_RTOL`` (the integrand is analytic on
-        each span, so this converges fast; a square root or a rational
-        integrand is not integrated exactly by any fixed count).
+        ``nodes`` per span and direction, or by default from 16 up (by half each time) until two
+        results agree to ``QUADRATURE_RTOL``.
         """
-        return self._integrate("area", nodes)
+        return float(self._converged_integrals(nodes)[0])
 
     def signed_volume(self, nodes: int | None = None) -> float:
         """``(1/3) * integral of S . (S_u x S_v) du dv`` (the divergence theorem).
 
-        For a closed surface whose normals ``S_u x S_v`` point outward this is
-        the enclosed volume; quadrature as in :meth:`area`.
+        For a closed surface whose normals ``S_u x S_v`` point outward this is the enclosed
+        volume; quadrature as in :meth:`area`.
         """
-        return self._integrate("volume", nodes)
+        return float(self._converged_integrals(nodes)[1] / 3.0)
+
+    def mass_properties(self, nodes: int | None = None) -> dict[str, Any]:
+        """Area, signed volume and their first moments in one quadrature (as in :meth:`area`).
+
+        Returns ``{"area", "signed_volume", "area_moment" (3,), "volume_moment" (3,)}`` where
+        ``area_moment = int S |N|`` (divide by the area for the area centroid) and
+        ``volume_moment_i = (1/2) int S_i^2 N_i`` (the divergence theorem applied to
+        ``x_i e_i``; summed over the faces of a closed, outward oriented surface and divided
+        by the volume it is the volume centroid).
+        """
+        values = self._converged_integrals(nodes)
+        return {
+            "area": float(values[0]),
+            "signed_volume": float(values[1] / 3.0),
+            "area_moment": values[2:5].copy(),
+            "volume_moment": values[5:8] / 2.0,
+        }
 
     # -- tessellation ------------------------------------------------------
     def tessellate(self, tolerance: float, angular_tolerance: float | None = None) -> Mesh:

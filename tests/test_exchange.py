@@ -146,11 +146,38 @@ def test_step_keeps_a_spline_patch(rational):
     assert (b"RATIONAL_B_SPLINE_SURFACE" in result.data) == rational
     assert b"B_SPLINE_SURFACE_WITH_KNOTS" in result.data
     assert result.report["volume"] is None  # an open face has no volume
-    # The report's area is OpenCascade's adaptive integration: 1e-10 on polynomial patches, but only
-    # ~1e-6 on this rational one (canary: test_bridge.py::test_occ_adaptive_area_of_rational_patch).
-    assert result.report["area"] == pytest.approx(surface.area(), rel=1e-5 if rational else 1e-9)
-    (back,) = faces_back(import_model(result.data, "step"))
+    # A kernel model's report integrates the exact NURBS with the kernel's quadrature (converged to 1e-13);
+    # OpenCascade's adaptive integration is only ~1e-6 on this rational patch
+    # (canary: test_bridge.py::test_occ_adaptive_area_of_rational_patch), so the imported file's area is held to that.
+    assert result.report["area"] == pytest.approx(surface.area(), rel=1e-12)
+    imported = import_model(result.data, "step")
+    assert imported.report["area"] == pytest.approx(surface.area(), rel=1e-5 if rational else 1e-9)
+    (back,) = faces_back(imported)
     assert_same_nurbs(back, surface, READER_RTOL)
+
+
+def test_report_of_kernel_solids_matches_closed_forms():
+    # Volume, area and both centroids from the kernel's quadrature, against exact values.
+    import geometry
+
+    center = np.array([4.0, -2.0, 7.0])
+    sphere = geometry.sphere(1.5, tuple(center))
+    report = export_model(Model(name="ball", faces=(sphere,)), "step").report
+    assert report["volume"] == pytest.approx(4 / 3 * np.pi * 1.5**3, rel=1e-12)
+    assert report["area"] == pytest.approx(4 * np.pi * 1.5**2, rel=1e-12)
+    np.testing.assert_allclose(report["centroid"], center, rtol=0, atol=1e-12 * 10)
+    # two solids: volumes add, the centroid is the volume-weighted mean
+    small = geometry.sphere(0.5, (0.0, 0.0, 0.0))
+    pair = export_model(Model(name="pair", faces=(sphere, small)), "step").report
+    v1, v2 = 4 / 3 * np.pi * 1.5**3, 4 / 3 * np.pi * 0.5**3
+    assert pair["solids"] == 2
+    assert pair["volume"] == pytest.approx(v1 + v2, rel=1e-12)
+    np.testing.assert_allclose(pair["centroid"], center * v1 / (v1 + v2), rtol=0, atol=1e-11)
+    # a torus: Pappus
+    ring = geometry.torus(5.0, 1.5)
+    torus_report = export_model(Model(name="ring", faces=(ring,)), "iges").report
+    assert torus_report["volume"] == pytest.approx(2 * np.pi**2 * 5.0 * 1.5**2, rel=1e-12)
+    assert torus_report["area"] == pytest.approx(4 * np.pi**2 * 5.0 * 1.5, rel=1e-12)
 
 
 @pytest.mark.parametrize("schema,identifier", [("AP203", "CONFIG_CONTROL_DESIGN"), ("AP214", "AUTOMOTIVE_DESIGN"),

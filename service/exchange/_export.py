@@ -7,12 +7,12 @@ import json
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from OCP.TopAbs import TopAbs_REVERSED
+from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
 
 from service.model import Model, ModelError, model_to_json
-from service.occ.bridge import BridgeError, BuiltShape, brep_to_bytes, shape_from_faces, shape_from_model
+from service.occ.bridge import BridgeError, BuiltShape, brep_to_bytes, count, shape_from_faces, shape_from_model
 from service.occ.meshing import MeshData, from_kernel_mesh, mesh_shape, mesh_summary
-from service.occ.properties import bounding_box, shape_report
+from service.occ.properties import bounding_box, faces_in_solids, shape_report, volume_properties
 from service.occ.sandbox import SandboxError, isolated
 from service.occ.tolerances import MAX_FACETED_TRIANGLES, MIN_BREPMESH_RTOL
 
@@ -103,7 +103,7 @@ def _build(model: Model) -> BuiltShape:
 
 def _export_brep(model: Model, fmt: str, options: ExportOptions) -> tuple[bytes, dict[str, Any]]:
     built = _build(model)
-    report = shape_report(built.shape)
+    report = model_report(model, built)
     report["curves"] = len(model.curves)
     report["unit"] = "mm"
     warnings: list[str] = []
@@ -129,6 +129,35 @@ def _diagonal(box: dict[str, list[float]] | None) -> float:
     return float(np.linalg.norm(np.subtract(box["max"], box["min"])))
 
 
+def model_report(model: Model, built: BuiltShape) -> dict[str, Any]:
+    """:func:`shape_report` of a built model; kernel faces are integrated by the kernel.
+
+    The kernel's Gauss quadrature on the exact NURBS (:meth:`BSplineSurface.mass_properties`)
+    converges to 1e-13 and is several times faster than OpenCascade's adaptive integration,
+    which is moreover 1e-6 off on rational patches (see ``tests/test_bridge.py``). It gives the
+    volume when every face lies in one of the solids the sewing formed (the usual case: a
+    closed model); a model mixing solids with open faces, and imported B-reps (trimmed faces),
+    are integrated by OpenCascade.
+    """
+    if model.brep is not None or not model.faces:
+        return shape_report(built.shape)
+    faces = _reorient(model, built)
+    properties = [face.mass_properties() for face in faces]
+    area = sum(p["area"] for p in properties)
+    area_moment = np.sum([p["area_moment"] for p in properties], axis=0)
+    surface = (area, (area_moment / area).tolist()) if area > 0 else None
+    in_solids = faces_in_solids(built.shape)
+    if built.solids == 0:
+        volume = None
+    elif in_solids == len(faces) == count(built.shape, TopAbs_FACE):
+        total = sum(p["signed_volume"] for p in properties)
+        moment = np.sum([p["volume_moment"] for p in properties], axis=0)
+        volume = (total, (moment / total).tolist()) if total != 0 else None
+    else:
+        volume = volume_properties(built.shape)
+    return shape_report(built.shape, (volume, surface))
+
+
 def _reorient(model: Model, built: BuiltShape) -> list[Any]:
     """Kernel faces turned so ``S_u x S_v`` points out of the solid they form (as the sewn B-rep says)."""
     faces = []
@@ -146,7 +175,7 @@ def make_mesh(model: Model, options: ExportOptions) -> tuple[MeshData, dict[str,
     source: dict[str, Any] = {}
     if model.brep is not None or model.faces:
         built = shape_from_model(model)
-        exact = shape_report(built.shape)
+        exact = model_report(model, built)
         source = {"valid": exact["valid"], "faces": exact["faces"], "solids": exact["solids"],
                   "shells": exact["shells"], "exact_volume": exact["volume"], "exact_area": exact["area"]}
         tolerance = options.tolerance

@@ -14,7 +14,7 @@ from service.occ.sandbox import SandboxError, isolated
 from service.occ.tolerances import read_time_limit
 
 from . import brep, gltf, iges, obj, ply, step, stl, threemf
-from ._export import empty_report
+from ._export import empty_report, model_report
 from .errors import ExchangeError
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def kernel_report(model: Model) -> dict[str, Any]:
     report.update(curves=len(model.curves), unit="mm")
     if model.faces or model.curves:
         try:
-            report.update(shape_report(shape_from_model(model).shape))
+            report.update(model_report(model, shape_from_model(model)))
         except BridgeError as exc:
             raise ExchangeError(exc.message, "file") from None
     elif model.mesh is not None:

@@ -18,6 +18,7 @@ from OCP.BRepGProp import BRepGProp
 from OCP.GProp import GProp_GProps
 from OCP.Standard import Standard_Failure
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
+from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS_Shape
 
 from .bridge import count
@@ -78,17 +79,25 @@ def bounding_box(shape: TopoDS_Shape) -> dict[str, list[float]] | None:
     return {"min": [x0, y0, z0], "max": [x1, y1, z1]}
 
 
-def shape_report(shape: TopoDS_Shape) -> dict[str, Any]:
+#: A volume or an area with its centroid, as :func:`volume_properties` and :func:`surface_properties` give them.
+Mass = tuple[float, list[float]] | None
+
+
+def shape_report(shape: TopoDS_Shape, properties: tuple[Mass, Mass] | None = None) -> dict[str, Any]:
     """The B-rep part of an exchange report.
 
     Keys: ``valid``, ``volume`` (None unless closed), ``area``, ``centroid``
     (of the volume when there is one, else of the area), ``bbox``
     (``{"min", "max"}``), ``solids``, ``shells``, ``faces``, ``edges``
     (distinct sub-shapes). Lengths in millimetres.
+
+    ``properties`` = ``(volume, area)`` as :func:`volume_properties` and
+    :func:`surface_properties` return them, when the caller integrated the
+    exact geometry itself (the kernel's quadrature for kernel faces);
+    otherwise OpenCascade's adaptive integration computes them.
     """
     try:
-        volume = volume_properties(shape)
-        area = surface_properties(shape)
+        volume, area = (volume_properties(shape), surface_properties(shape)) if properties is None else properties
     except Standard_Failure as exc:
         raise ValueError(f"OpenCascade could not integrate the shape: {exc}") from None
     centroid = volume[1] if volume is not None else (area[1] if area is not None else None)
@@ -103,3 +112,13 @@ def shape_report(shape: TopoDS_Shape) -> dict[str, Any]:
         "faces": count(shape, TopAbs_FACE),
         "edges": count(shape, TopAbs_EDGE),
     }
+
+
+def faces_in_solids(shape: TopoDS_Shape) -> int:
+    """How many faces of ``shape`` belong to one of its solids (counted once per solid)."""
+    total = 0
+    explorer = TopExp_Explorer(shape, TopAbs_SOLID)
+    while explorer.More():
+        total += count(explorer.Current(), TopAbs_FACE)
+        explorer.Next()
+    return total
