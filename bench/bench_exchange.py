@@ -3,8 +3,8 @@
 Two models: a revolved solid (a closed cubic spline profile turned 360
 degrees: one rational B-spline face with poles-free seam) and a 50-face model
 (50 exact NURBS spheres, 50 solids). Ours is ``service.exchange``
-(``export_model`` / ``import_model``, reports included: validity, adaptive
-volume and area, measured mesh deviation). The peers get the very same
+(``export_model`` / ``import_model``, reports included: validity, volume,
+area and centroid, measured mesh deviation). The peers get the very same
 OpenCascade shape (built once by our bridge): build123d's ``export_step`` /
 ``export_stl`` / ``import_step`` / ``import_stl``, and OpenCascade's
 ``IGESControl_Writer`` / ``IGESControl_Reader`` for IGES (build123d has no
@@ -130,13 +130,18 @@ def _bench_model(model, directory: str) -> list[tuple[str, ...]]:  # type: ignor
 
 
 def _report_share(model) -> str:  # type: ignore[no-untyped-def]
+    from service.exchange._export import model_report
     from service.occ.bridge import shape_from_model
     from service.occ.properties import shape_report
 
     built = shape_from_model(model)
     t_build = best_time(lambda: shape_from_model(model), repeat=3)
-    t_report = best_time(lambda: shape_report(built.shape), repeat=3)
-    return f"  of which for {model.name}: sewing into solids {t_build * 1e3:.1f} ms, report {t_report * 1e3:.1f} ms"
+    t_report = best_time(lambda: model_report(model, built), repeat=3)
+    t_occ = best_time(lambda: shape_report(built.shape), repeat=3)
+    return (
+        f"  of which for {model.name}: sewing into solids {t_build * 1e3:.1f} ms, report {t_report * 1e3:.1f} ms"
+        f" (kernel quadrature; OpenCascade's adaptive integration of the same shape: {t_occ * 1e3:.1f} ms)"
+    )
 
 
 def main() -> None:
@@ -144,7 +149,9 @@ def main() -> None:
     models = (revolved_solid(), fifty_faces())
     rows = [row for model in models for row in _bench_model(model, directory)]
     table(rows, ("model", "operation", "ours ms", "peer", "peer ms", "ratio peer/ours"))
-    print("ours includes the report (BRepCheck, adaptive volume/area at 1e-10, measured mesh deviation);")
+    print("ours includes the report: BRepCheck, volume/area/centroid (kernel models: the kernel's quadrature,"
+          " converged to 1e-13; imported B-reps: OpenCascade's adaptive integration at 1e-10), measured mesh"
+          " deviation; imports also run the reader in a forked sandbox")
     for model in models:
         print(_report_share(model))
 
