@@ -32,6 +32,7 @@ test: install system-packages
 	$(BIN)/python -m pytest
 
 bench: install
+	@scripts/system-packages.sh wrk
 	$(BIN)/python -m bench
 
 lint: install

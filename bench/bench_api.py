@@ -15,7 +15,10 @@ workers until both cores are busy. The same work done in-process without HTTP (t
 directly) is timed alongside as the peer, so the ratio shows what the service layer costs.
 
 Goals: evaluate and interpolate p99 under 20 ms at 8 clients; STEP export of a small model p99 under
-100 ms. The load generator shares the machine with the server: figures are indicative. Finally the
+100 ms. The load generator shares the machine with the server: figures are indicative. The httpx client
+needs about as much CPU per request as the server, so the kernel routes are measured a second time with
+``wrk`` (C, one thread; ``make bench`` installs it from Debian's packages), which leaves the CPU to the
+server. Finally the
 server-side time of the kernel routes is measured by calling the ASGI app in-process (no sockets, no
 client), which separates the service's own cost from the load generator's.
 """
@@ -26,6 +29,7 @@ import asyncio
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -191,6 +195,51 @@ def _verdict(p99: float, limit: float) -> str:
     return f"p99 < {limit:g} ms: {'met' if p99 < limit else 'MISSED'}"
 
 
+WRK = shutil.which("wrk")
+
+
+def _wrk(url: str, path: str, body: bytes, clients: int, seconds: float) -> tuple[float, float, float]:
+    """Requests/s, p50 and p99 ms of ``wrk`` POSTing ``body`` with ``clients`` connections (one thread)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        payload = Path(tmp) / "body.json"
+        payload.write_bytes(body)
+        script = Path(tmp) / "post.lua"
+        script.write_text(
+            'wrk.method = "POST"\nwrk.headers["Content-Type"] = "application/json"\n'
+            f'local f = io.open("{payload}", "rb"); wrk.body = f:read("*all"); f:close()\n'
+        )
+        out = subprocess.run(
+            [WRK or "wrk", "-t1", f"-c{clients}", f"-d{seconds:g}s", "--latency", "-s", str(script), url + path],
+            capture_output=True, text=True, check=True, timeout=seconds + 60,
+        ).stdout
+
+    def latency(label: str) -> float:
+        match = re.search(rf"{label}%\s+([\d.]+)(us|ms|s)\b", out)
+        if match is None:
+            raise RuntimeError(f"cannot read the {label}th percentile from wrk:\n{out}")
+        return float(match.group(1)) * {"us": 1e-3, "ms": 1.0, "s": 1e3}[match.group(2)]
+
+    rate = re.search(r"Requests/sec:\s+([\d.]+)", out)
+    if rate is None:
+        raise RuntimeError(f"cannot read the request rate from wrk:\n{out}")
+    return float(rate.group(1)), latency("50"), latency("99")
+
+
+def _wrk_rows(url: str) -> list[tuple[str, ...]]:
+    rows = []
+    bodies = {
+        "curves/evaluate 1000": ("/v1/curves/evaluate", json.dumps({"curve": CUBIC, "params": PARAMS}).encode()),
+        "curves/interpolate 500": ("/v1/curves/interpolate", json.dumps({"points": POINTS, "degree": 3}).encode()),
+    }
+    for name, (path, body) in bodies.items():
+        _wrk(url, path, body, 2, 1.0)  # warm-up
+        for clients in CONCURRENCY:
+            rate, p50, p99 = _wrk(url, path, body, clients, DURATION)
+            goal = _verdict(p99, 20) if clients == 8 else ""
+            rows.append((name, str(clients), f"{rate:.1f}", f"{p50:.1f}", f"{p99:.1f}", goal))
+    return rows
+
+
 def _peers() -> list[tuple[str, ...]]:
     """The same kernel work in this process, no HTTP: what the service layer adds is the difference."""
     import geometry
@@ -265,8 +314,15 @@ def main() -> None:
                         step_p99 = float(np.percentile(steps, 99) * 1000)
                         rows.append(_row("  of which GET export/step", clients, steps, elapsed,
                                          _verdict(step_p99, 100) if clients == 8 else ""))
+            wrk_rows = _wrk_rows(server.url) if WRK else []
         print(f"\nloopback load, 2 worker processes, {DURATION:g} s per row (noisy: client and server share 2 cores)")
+        print("load generator: asyncio httpx client in Python (it needs about as much CPU per request as the server)")
         table(rows, ("scenario", "clients", "requests", "req/s", "p50 ms", "p99 ms", "goal"))
+        if wrk_rows:
+            print("\nthe kernel routes again with wrk (a C load generator, one thread): the server gets the CPU")
+            table(wrk_rows, ("scenario", "clients", "req/s", "p50 ms", "p99 ms", "goal"))
+        else:
+            print("\n(wrk is not installed: `make bench` installs it from Debian's packages; httpx figures only)")
 
         scaling: list[tuple[str, ...]] = []
         for workers in (1, 2):

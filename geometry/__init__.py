@@ -35,6 +35,7 @@ from .fit import (
     averaging_knots,
     interpolate,
     interpolate_surface,
+    interpolation_parameters,
     parametrize,
 )
 from .knots import (
@@ -122,6 +123,7 @@ __all__ = [
     "from_dict",
     "interpolate",
     "interpolate_surface",
+    "interpolation_parameters",
     "join_bezier",
     "knots_from_multiplicities",
     "loft",

@@ -161,9 +161,10 @@ class BSplineCurve:
         curve = cls.__new__(cls)
         curve._set(
             degree,
-            np.array(knots, dtype=np.float64),
-            np.array(control_points, dtype=np.float64),
-            None if weights is None else np.array(weights, dtype=np.float64),
+            # C order is the canonical layout (LAPACK hands back Fortran-ordered solutions)
+            np.array(knots, dtype=np.float64, order="C"),
+            np.array(control_points, dtype=np.float64, order="C"),
+            None if weights is None else np.array(weights, dtype=np.float64, order="C"),
         )
         return curve
 

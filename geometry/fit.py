@@ -166,10 +166,7 @@ def interpolate(
     if closed:
         if start_derivative is not None or end_derivative is not None:
             raise FitError("a closed curve takes no end derivatives", "start_derivative")
-        extent = float(np.max(np.ptp(q, axis=0)))
-        if q.shape[0] > 2 and np.linalg.norm(q[-1] - q[0]) <= POINT_RTOL * max(extent, 1e-300):
-            q = q[:-1]
-        return _interpolate_closed(q, degree, method)
+        return _interpolate_closed(_without_closing_point(q), degree, method)
     dim = q.shape[1]
     d0 = _check_derivative(start_derivative, dim, "start_derivative")
     d1 = _check_derivative(end_derivative, dim, "end_derivative")
@@ -225,6 +222,27 @@ def interpolate(
     if info != 0 or not np.all(np.isfinite(control)):
         raise FitError("points: the interpolation system is singular for these parameters", "points")
     return BSplineCurve._from_valid(p, knots, control, None)
+
+
+def _without_closing_point(q: FloatArray) -> FloatArray:
+    """The points of a closed interpolation: a last point repeating the first is dropped."""
+    extent = float(np.max(np.ptp(q, axis=0)))
+    if q.shape[0] > 2 and np.linalg.norm(q[-1] - q[0]) <= POINT_RTOL * max(extent, 1e-300):
+        return q[:-1]
+    return q
+
+
+def interpolation_parameters(points: ArrayLike, parametrization: str = "chord", closed: bool = False) -> FloatArray:
+    """Where :func:`interpolate` with the same arguments passes through each point.
+
+    :func:`parametrize` of the points, after dropping (for ``closed``) a last point that repeats the
+    first, as :func:`interpolate` does.
+    """
+    q = check_points(points)
+    method = _check_method(parametrization)
+    if closed:
+        q = _without_closing_point(q)
+    return _parameters(q, method, closed)
 
 
 def _averaging_sites(sites: FloatArray, degree: int) -> FloatArray:

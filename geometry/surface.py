@@ -239,10 +239,10 @@ class BSplineSurface:
         surface._set(
             int(degree_u),
             int(degree_v),
-            np.array(knots_u, dtype=np.float64),
-            np.array(knots_v, dtype=np.float64),
-            np.ascontiguousarray(control_points, dtype=np.float64).copy(),
-            None if weights is None else np.array(weights, dtype=np.float64),
+            np.array(knots_u, dtype=np.float64, order="C"),
+            np.array(knots_v, dtype=np.float64, order="C"),
+            np.array(control_points, dtype=np.float64, order="C"),
+            None if weights is None else np.array(weights, dtype=np.float64, order="C"),
         )
         return surface
 
@@ -838,10 +838,11 @@ class BSplineSurface:
         return total
 
     def _converged_integrals(self, nodes: int | None) -> FloatArray:
-        """:meth:`_integrals` with ``nodes`` per span, or from 16 nodes up by half until two agree to ``QUADRATURE_RTOL``.
+        """:meth:`_integrals` with ``nodes`` per span, or from 16 nodes up by half until two agree.
 
-        At most 256 nodes. The integrand is analytic on each span pair (a square root or a
-        rational function is integrated exactly by no fixed count, but converges fast).
+        Agreement is to ``QUADRATURE_RTOL``, with at most 256 nodes. The integrand is analytic on each
+        span pair (a square root or a rational function is integrated exactly by no fixed count, but
+        converges fast).
         """
         if self.dim != 3:
             raise ControlPointsError("integrals need a 3D surface", "control_points")

@@ -45,7 +45,8 @@ class Settings(BaseSettings):
     workers: int = Field(default=2, ge=1, le=64, description="Persistent worker processes for OpenCascade work.")
     prestart_workers: bool = Field(
         default=True,
-        description="Start the worker processes with the server; false starts them on the first OpenCascade task.",
+        description="Start the worker processes (and load the kernel's compiled code) with the server; false "
+        "starts them on the first OpenCascade task.",
     )
     queue_size: int = Field(
         default=32, ge=1, description="Tasks waiting for a worker beyond which new synchronous work gets 503."

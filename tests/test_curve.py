@@ -359,3 +359,10 @@ def test_large_batches_use_the_parallel_kernel_and_agree() -> None:
 def test_length_of_a_circle() -> None:
     ring = geometry.circle((1.0, 2.0, 3.0), 2.5, (0.3, -0.2, 1.0))
     assert ring.length() == pytest.approx(2 * np.pi * 2.5, rel=1e-13)
+
+
+def test_arrays_are_c_contiguous_whatever_produced_them() -> None:
+    # LAPACK returns Fortran-ordered solutions; the canonical layout of a curve is C order
+    fitted = geometry.interpolate(np.random.default_rng(4).random((40, 3)), 3)
+    for array in (fitted.knots, fitted.control_points):
+        assert array.flags.c_contiguous

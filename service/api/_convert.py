@@ -2,14 +2,50 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
+from starlette.concurrency import run_in_threadpool
 
 from geometry import BSplineCurve, GeometryError
 from service.errors import APIError, field_error, join_field, limit_exceeded
 from service.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
 from service.settings import Settings
+
+T = TypeVar("T")
+
+#: Kernel requests up to this many values (parameters, points, control points) run on the event loop:
+#: they take well under a millisecond, less than a hand-off to the thread pool and back costs under load
+#: (measured here: the hand-off and the GIL contention of 8 concurrent threads tripled the p99 latency).
+INLINE_WORK = 20_000
+
+
+async def kernel_call(work: int, function: Callable[..., T], *args: Any) -> T:
+    """``function(*args)`` inline when ``work`` is small, else in the thread pool (the kernel releases the GIL)."""
+    if work <= INLINE_WORK:
+        return function(*args)
+    return await run_in_threadpool(function, *args)
+
+
+def as_array(rows: list[list[float]]) -> Any:
+    """Validated rows of numbers as one float64 array (once per request), or the rows themselves when
+    they are ragged, so the kernel's check names the row at fault."""
+    try:
+        return np.asarray(rows, dtype=np.float64)
+    except ValueError:
+        return rows
+
+
+def curve_json(curve: BSplineCurve) -> dict[str, Any]:
+    """The wire format of a curve with its arrays as they are (``JSON`` writes numpy arrays natively)."""
+    return {
+        "type": "bspline_curve",
+        "degree": curve.degree,
+        "knots": np.ascontiguousarray(curve.knots),
+        "control_points": np.ascontiguousarray(curve.control_points),
+        "weights": None if curve.weights is None else np.ascontiguousarray(curve.weights),
+    }
 
 
 def check_count(field: str, what: str, count: int, limit: int) -> None:

@@ -1,8 +1,8 @@
 """``/v1/curves/*``: evaluation, fitting, primitives and knot operations.
 
-Pure kernel work (NumPy and numba, which release the GIL): plain ``def``
-endpoints that FastAPI runs in its thread pool. Limits are checked before
-any computation.
+Pure kernel work (NumPy and numba, which release the GIL). Small requests run
+on the event loop, large ones in the thread pool (:func:`kernel_call`).
+Limits are checked before any computation.
 """
 
 from __future__ import annotations
@@ -12,8 +12,7 @@ from typing import Any
 import numpy as np
 from fastapi import APIRouter
 
-from geometry import GeometryError, approximate, arc, circle, interpolate, join_bezier, parametrize
-from geometry.tolerances import POINT_RTOL
+from geometry import GeometryError, approximate, arc, circle, interpolate, interpolation_parameters, join_bezier
 from service.deps import SettingsDep
 from service.errors import JSON, StrictJSONRoute, field_error
 from service.schemas.common import error_responses
@@ -31,22 +30,21 @@ from service.schemas.curves import (
     JoinBezierRequest,
     ParamCount,
 )
+from service.settings import Settings
 
-from ._convert import check_count, curve_from, finite_rows, params_error
+from ._convert import as_array, check_count, curve_from, curve_json, finite_rows, kernel_call, params_error
 
 router = APIRouter(
     prefix="/v1/curves", tags=["curves"], route_class=StrictJSONRoute, responses=error_responses(413, 422)
 )
 
 
-@router.post(
-    "/evaluate",
-    operation_id="evaluateCurve",
-    response_model=EvaluateCurveResponse,
-    summary="Points and derivatives of a curve",
-)
-def evaluate_curve(body: EvaluateCurveRequest, settings: SettingsDep) -> JSON:
-    """The curve's points (and derivatives up to ``derivatives``, exact for NURBS) at the parameters."""
+def _evaluate_work(body: EvaluateCurveRequest) -> int:
+    count = body.params.count if isinstance(body.params, ParamCount) else len(body.params)
+    return count * (body.derivatives + 1) + len(body.curve.control_points)
+
+
+def _evaluate_curve(body: EvaluateCurveRequest, settings: Settings) -> JSON:
     curve = curve_from(body.curve, "curve", settings)
     count = body.params.count if isinstance(body.params, ParamCount) else len(body.params)
     check_count(
@@ -72,27 +70,55 @@ def evaluate_curve(body: EvaluateCurveRequest, settings: SettingsDep) -> JSON:
 
 
 @router.post(
+    "/evaluate",
+    operation_id="evaluateCurve",
+    response_model=EvaluateCurveResponse,
+    summary="Points and derivatives of a curve",
+)
+async def evaluate_curve(body: EvaluateCurveRequest, settings: SettingsDep) -> JSON:
+    """The curve's points (and derivatives up to ``derivatives``, exact for NURBS) at the parameters."""
+    return await kernel_call(_evaluate_work(body), _evaluate_curve, body, settings)
+
+
+def _interpolate_curve(body: InterpolateRequest, settings: Settings) -> JSON:
+    check_count("points", "points", len(body.points), settings.max_points)
+    points = as_array(body.points)
+    try:
+        curve = interpolate(
+            points, body.degree, body.parametrization, body.start_derivative, body.end_derivative, body.closed
+        )
+        parameters = interpolation_parameters(points, body.parametrization, body.closed)
+    except GeometryError as exc:
+        raise field_error(exc, None) from None
+    return JSON({"curve": curve_json(curve), "parameters": np.ascontiguousarray(parameters)})
+
+
+@router.post(
     "/interpolate",
     operation_id="interpolateCurve",
     response_model=InterpolateResponse,
     summary="The B-spline through the points",
 )
-def interpolate_curve(body: InterpolateRequest, settings: SettingsDep) -> JSON:
+async def interpolate_curve(body: InterpolateRequest, settings: SettingsDep) -> JSON:
     """Global interpolation (The NURBS Book A9.1); ``closed`` gives a periodic curve."""
+    return await kernel_call(len(body.points), _interpolate_curve, body, settings)
+
+
+def _approximate_curve(body: ApproximateRequest, settings: Settings) -> JSON:
     check_count("points", "points", len(body.points), settings.max_points)
-    points = body.points
-    if body.closed and len(points) > 2:
-        q = np.asarray(points, dtype=np.float64) if all(len(p) == len(points[0]) for p in points) else None
-        if q is not None and np.linalg.norm(q[-1] - q[0]) <= POINT_RTOL * max(float(np.max(np.ptp(q, axis=0))), 1e-300):
-            points = points[:-1]  # interpolate() drops a closing point equal to the first, so do its parameters
+    check_count("n_control", "control points", body.n_control, settings.max_control_points)
     try:
-        curve = interpolate(
-            body.points, body.degree, body.parametrization, body.start_derivative, body.end_derivative, body.closed
-        )
-        parameters = parametrize(points, body.parametrization, body.closed)
+        fit = approximate(as_array(body.points), body.degree, body.n_control, body.parametrization, body.weights)
     except GeometryError as exc:
         raise field_error(exc, None) from None
-    return JSON({"curve": curve.to_dict(), "parameters": parameters.tolist()})
+    return JSON(
+        {
+            "curve": curve_json(fit.curve),
+            "parameters": np.ascontiguousarray(fit.parameters),
+            "max_error": fit.max_error,
+            "mean_error": fit.mean_error,
+        }
+    )
 
 
 @router.post(
@@ -101,27 +127,12 @@ def interpolate_curve(body: InterpolateRequest, settings: SettingsDep) -> JSON:
     response_model=ApproximateResponse,
     summary="Least-squares B-spline fit",
 )
-def approximate_curve(body: ApproximateRequest, settings: SettingsDep) -> JSON:
+async def approximate_curve(body: ApproximateRequest, settings: SettingsDep) -> JSON:
     """Least squares with both end points fixed (The NURBS Book A9.7)."""
-    check_count("points", "points", len(body.points), settings.max_points)
-    check_count("n_control", "control points", body.n_control, settings.max_control_points)
-    try:
-        fit = approximate(body.points, body.degree, body.n_control, body.parametrization, body.weights)
-    except GeometryError as exc:
-        raise field_error(exc, None) from None
-    return JSON(
-        {
-            "curve": fit.curve.to_dict(),
-            "parameters": fit.parameters.tolist(),
-            "max_error": fit.max_error,
-            "mean_error": fit.mean_error,
-        }
-    )
+    return await kernel_call(len(body.points), _approximate_curve, body, settings)
 
 
-@router.post("/circle", operation_id="makeCircle", response_model=CurveResponse, summary="An exact NURBS circle")
-def make_circle(body: CircleRequest) -> JSON:
-    """The 9-point rational quadratic circle (The NURBS Book 7.3)."""
+def _make_circle(body: CircleRequest) -> JSON:
     try:
         curve = circle(body.center, body.radius, body.normal, body.reference)
     except GeometryError as exc:
@@ -129,9 +140,13 @@ def make_circle(body: CircleRequest) -> JSON:
     return JSON({"curve": curve.to_dict()})
 
 
-@router.post("/arc", operation_id="makeArc", response_model=CurveResponse, summary="An exact NURBS arc")
-def make_arc(body: ArcRequest) -> JSON:
-    """A circular arc with as few rational quadratic pieces as A7.1 needs; angles in radians."""
+@router.post("/circle", operation_id="makeCircle", response_model=CurveResponse, summary="An exact NURBS circle")
+async def make_circle(body: CircleRequest) -> JSON:
+    """The 9-point rational quadratic circle (The NURBS Book 7.3)."""
+    return await kernel_call(1, _make_circle, body)
+
+
+def _make_arc(body: ArcRequest) -> JSON:
     try:
         curve = arc(body.center, body.radius, body.normal, body.start_angle, body.end_angle, body.reference)
     except GeometryError as exc:
@@ -139,11 +154,13 @@ def make_arc(body: ArcRequest) -> JSON:
     return JSON({"curve": curve.to_dict()})
 
 
-@router.post(
-    "/insert-knot", operation_id="insertKnot", response_model=CurveResponse, summary="Insert a knot (shape unchanged)"
-)
-def insert_knot(body: InsertKnotRequest, settings: SettingsDep) -> JSON:
-    """Boehm's knot insertion (The NURBS Book A5.1): the same curve with ``t`` inserted ``times`` times."""
+@router.post("/arc", operation_id="makeArc", response_model=CurveResponse, summary="An exact NURBS arc")
+async def make_arc(body: ArcRequest) -> JSON:
+    """A circular arc with as few rational quadratic pieces as A7.1 needs; angles in radians."""
+    return await kernel_call(1, _make_arc, body)
+
+
+def _insert_knot(body: InsertKnotRequest, settings: Settings) -> JSON:
     curve = curve_from(body.curve, "curve", settings)
     check_count("times", "new control points", curve.n_control + body.times, settings.max_control_points)
     try:
@@ -154,10 +171,14 @@ def insert_knot(body: InsertKnotRequest, settings: SettingsDep) -> JSON:
 
 
 @router.post(
-    "/join-bezier", operation_id="joinBezier", response_model=CurveResponse, summary="One B-spline from Bezier pieces"
+    "/insert-knot", operation_id="insertKnot", response_model=CurveResponse, summary="Insert a knot (shape unchanged)"
 )
-def join_bezier_pieces(body: JoinBezierRequest, settings: SettingsDep) -> JSON:
-    """Consecutive Bezier pieces of one degree joined with interior knots of multiplicity ``degree``."""
+async def insert_knot(body: InsertKnotRequest, settings: SettingsDep) -> JSON:
+    """Boehm's knot insertion (The NURBS Book A5.1): the same curve with ``t`` inserted ``times`` times."""
+    return await kernel_call(len(body.curve.control_points) + body.times, _insert_knot, body, settings)
+
+
+def _join_bezier_pieces(body: JoinBezierRequest, settings: Settings) -> JSON:
     pieces: list[Any] = [
         piece if isinstance(piece, list) else {"control_points": piece.control_points, "weights": piece.weights}
         for piece in body.pieces
@@ -169,3 +190,11 @@ def join_bezier_pieces(body: JoinBezierRequest, settings: SettingsDep) -> JSON:
     except GeometryError as exc:
         raise field_error(exc, None) from None
     return JSON({"curve": curve.to_dict()})
+
+
+@router.post(
+    "/join-bezier", operation_id="joinBezier", response_model=CurveResponse, summary="One B-spline from Bezier pieces"
+)
+async def join_bezier_pieces(body: JoinBezierRequest, settings: SettingsDep) -> JSON:
+    """Consecutive Bezier pieces of one degree joined with interior knots of multiplicity ``degree``."""
+    return await kernel_call(len(body.pieces) * 8, _join_bezier_pieces, body, settings)
