@@ -992,6 +992,7 @@ paths:
                   - AP214
                   - AP242
                   title: Schema
+                  description: STEP application protocol.
                   default: AP214
                 unit:
                   type: string
@@ -1001,6 +1002,7 @@ paths:
                   - m
                   - inch
                   title: Unit
+                  description: Length unit written to STEP / IGES.
                   default: mm
                 iges_mode:
                   type: string
@@ -1008,24 +1010,29 @@ paths:
                   - faces
                   - brep
                   title: Iges Mode
+                  description: 'IGES: trimmed faces (144) or B-rep solids (186).'
                   default: faces
                 tolerance:
                   type: number
                   exclusiveMinimum: 0.0
                   title: Tolerance
+                  description: 'Mesh formats: largest distance from the surface.'
                   default: 0.01
                 relative:
                   type: boolean
                   title: Relative
+                  description: 'Mesh formats: tolerance as a fraction of the model''s bounding-box diagonal.'
                   default: false
                 angular_tolerance:
                   type: number
                   exclusiveMinimum: 0.0
                   title: Angular Tolerance
+                  description: 'Mesh formats: radians between neighbouring normals.'
                   default: 0.5
                 ascii:
                   type: boolean
                   title: Ascii
+                  description: 'STL / PLY: text instead of binary.'
                   default: false
                 mesher:
                   type: string
@@ -1033,12 +1040,14 @@ paths:
                   - knotwork
                   - occ
                   title: Mesher
+                  description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
                   default: knotwork
                 timestamp:
                   type: string
                   maxLength: 40
                   title: Timestamp
-                  description: 'STEP, IGES, 3MF: fixed time stamp (ISO 8601 local date-time) for byte-reproducible results.'
+                  description: 'STEP, IGES, 3MF: the time stamp written in the file (ISO 8601 local date-time such as 2024-01-01T00:00:00)
+                    for byte-reproducible output; the export''s own time by default.'
               additionalProperties: false
               type: object
               required:

@@ -32,14 +32,11 @@ from service.jobs import Job, JobBackendUnavailable, JobLimitReached, JobStatus
 from service.schemas.common import error_responses
 from service.schemas.models import (
     ExportFormat,
-    IgesMode,
+    ExportQuery,
     ImportFormat,
     JobEnvelope,
     JobList,
     JobResponse,
-    Mesher,
-    StepSchema,
-    Unit,
 )
 
 router = APIRouter(tags=["conversions"], route_class=StrictJSONRoute, responses=error_responses(404, 422))
@@ -51,42 +48,14 @@ MAX_FIELD_BYTES = 4096
 MAX_PARTS = 32
 
 
-class ConversionForm(BaseModel):
-    """The text fields of the upload form (``file`` is the binary part)."""
-
-    model_config = ConfigDict(extra="forbid", strict=False)
+class ConversionForm(ExportQuery):
+    """The text fields of the upload form (``file`` is the binary part): the target and the export options."""
 
     target: ExportFormat = Field(description="Format to convert to.")
     source: ImportFormat | None = Field(default=None, description="Format of the upload (default: from the file name).")
     name: str | None = Field(
         default=None, min_length=1, max_length=200, description="Model name (default: the file's)."
     )
-    schema_: StepSchema = Field(default="AP214", alias="schema")
-    unit: Unit = "mm"
-    iges_mode: IgesMode = "faces"
-    tolerance: float = Field(default=0.01, gt=0, allow_inf_nan=False)
-    relative: bool = False
-    angular_tolerance: float = Field(default=0.5, gt=0, allow_inf_nan=False)
-    ascii: bool = False
-    mesher: Mesher = "knotwork"
-    timestamp: str | None = Field(
-        default=None,
-        max_length=40,
-        description="STEP, IGES, 3MF: fixed time stamp (ISO 8601 local date-time) for byte-reproducible results.",
-    )
-
-    def options(self) -> dict[str, Any]:
-        return {
-            "schema": self.schema_,
-            "unit": self.unit,
-            "iges_mode": self.iges_mode,
-            "tolerance": self.tolerance,
-            "relative": self.relative,
-            "angular_tolerance": self.angular_tolerance,
-            "ascii": self.ascii,
-            "mesher": self.mesher,
-            "timestamp": self.timestamp,
-        }
 
 
 def _form_schema() -> dict[str, Any]:
@@ -99,8 +68,11 @@ def _form_schema() -> dict[str, Any]:
                 **{k: v for k, v in prop.items() if k not in ("anyOf", "default")},
                 **variants[0],
             }
+    # the file and what to make of it first, then the export options
+    first = {name: schema["properties"].pop(name) for name in ("target", "source", "name")}
     schema["properties"] = {
         "file": {"type": "string", "format": "binary", "description": "The CAD file."},
+        **first,
         **schema["properties"],
     }
     schema["required"] = ["file", *schema.get("required", [])]

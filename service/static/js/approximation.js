@@ -2,7 +2,7 @@
 // (POST /v1/curves/approximate) with its control points and the max and mean error the API reports.
 
 import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, hide, parsePoints, post, showMessage } from "./api.js";
-import { Sketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
+import { dataPointSketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
 import { setCurve } from "./store.js";
 
 const CURVE_SAMPLES = 400;
@@ -35,23 +35,7 @@ export function setupApproximation() {
     ],
     "approx-error",
   );
-  const sketch = new Sketch($("approx-sketch"), {
-    prefix: "approx-point",
-    label: "data point",
-    pointClasses: ["data"],
-    onAdd: (xy) => {
-      state.points.push(xy);
-      updater.run();
-    },
-    onMove: (i, xy) => {
-      state.points[i] = xy;
-      updater.run();
-    },
-    onRemove: (i) => {
-      state.points.splice(i, 1);
-      updater.run();
-    },
-  });
+  const sketch = dataPointSketch($("approx-sketch"), "approx-point", state, () => updater.run());
 
   const degreeSelect = $("approx-degree");
   degreeOptions(degreeSelect, 7, state.degree);

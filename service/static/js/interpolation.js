@@ -3,7 +3,7 @@
 // so the drawn polyline passes through every data point.
 
 import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, hide, parsePoints, post, showMessage } from "./api.js";
-import { Sketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
+import { dataPointSketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
 import { setCurve } from "./store.js";
 
 const CURVE_SAMPLES = 400;
@@ -19,23 +19,7 @@ export function setupInterpolation() {
     ],
     "interp-error",
   );
-  const sketch = new Sketch($("interp-sketch"), {
-    prefix: "interp-point",
-    label: "data point",
-    pointClasses: ["data"],
-    onAdd: (xy) => {
-      state.points.push(xy);
-      updater.run();
-    },
-    onMove: (i, xy) => {
-      state.points[i] = xy;
-      updater.run();
-    },
-    onRemove: (i) => {
-      state.points.splice(i, 1);
-      updater.run();
-    },
-  });
+  const sketch = dataPointSketch($("interp-sketch"), "interp-point", state, () => updater.run());
 
   const degreeSelect = $("interp-degree");
   degreeOptions(degreeSelect, 7, state.degree);

@@ -246,6 +246,27 @@ export class Sketch {
 }
 
 // Evenly spaced parameters over [a, b] merged with `extra` ones (sorted, without duplicates).
+// A sketch of data points kept in `state.points` (the caller may replace the array); `changed()` after every edit.
+export function dataPointSketch(element, prefix, state, changed) {
+  return new Sketch(element, {
+    prefix,
+    label: "data point",
+    pointClasses: ["data"],
+    onAdd: (xy) => {
+      state.points.push(xy);
+      changed();
+    },
+    onMove: (i, xy) => {
+      state.points[i] = xy;
+      changed();
+    },
+    onRemove: (i) => {
+      state.points.splice(i, 1);
+      changed();
+    },
+  });
+}
+
 export function sampleParameters(a, b, count, extra = []) {
   const values = [];
   for (let i = 0; i < count; i++) values.push(i === count - 1 ? b : a + ((b - a) * i) / (count - 1));
