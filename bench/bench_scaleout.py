@@ -35,7 +35,7 @@ from typing import Any
 from bench.common import table
 
 REPO = Path(__file__).resolve().parents[1]
-CORPUS = REPO.parent / "shared" / "corpus"
+CORPUS = Path(os.environ["KNOTWORK_CORPUS"]) if os.environ.get("KNOTWORK_CORPUS") else REPO.parent / "shared" / "corpus"
 FILES = (
     "cax-if_io1-tu-203.stp",
     "cax-if_sg1-c5-214.stp",

@@ -19,7 +19,7 @@ import trimesh
 from geometry import primitives
 
 ROOT = Path(__file__).resolve().parents[1]
-CORPUS = ROOT.parent / "shared" / "corpus"
+from shared_corpus import CORPUS  # noqa: E402
 
 
 def knotwork(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -31,13 +31,13 @@ from OCP.IGESControl import IGESControl_Reader
 from OCP.STEPControl import STEPControl_Reader
 from OCP.TopAbs import TopAbs_FACE, TopAbs_IN
 from OCP.TopoDS import TopoDS_Shape
+from shared_corpus import CORPUS  # noqa: E402
 
 from geometry.surface import BSplineSurface
 from service.exchange import ExportOptions, export_model, format_from_filename, import_model
 from service.model import model_to_json
 from service.occ import bridge
 
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
 FILES = sorted(p.name for p in CORPUS.glob("*") if p.suffix.lower() in (".step", ".stp", ".igs", ".iges", ".brep")) \
     if CORPUS.is_dir() else []
 

@@ -11,16 +11,14 @@ from __future__ import annotations
 import io
 import struct
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_corpus import CORPUS  # noqa: E402
 
 from geometry import primitives
 from service.exchange import ExchangeError, export_model, import_model
 from service.model import Model
-
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
 
 HEADER = (b"ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION(('x'),'2;1');\n"
           b"FILE_NAME('a','2024-01-01T00:00:00',('c'),('d'),'e','f','g');\n"

@@ -550,7 +550,8 @@ def test_redis_down_gives_503_for_jobs_and_kernel_routes_keep_serving(tmp_path: 
             with httpx.Client(base_url=server.url, timeout=60) as client:
                 assert client.get("/healthz").json()["jobs"] == "celery"
                 redis_server.stop()
-                data = (CORPUS / "cube-10x10mm_Cube_10x10.stp").read_bytes()
+                # any STEP file will do: the request is refused before it is read
+                data = b"ISO-10303-21;\nHEADER;\nENDSEC;\nDATA;\nENDSEC;\nEND-ISO-10303-21;\n"
                 response = client.post("/v1/conversions", files={"file": ("cube.stp", data)},
                                        data={"target": "stl"})
                 assert response.status_code == 503, response.text

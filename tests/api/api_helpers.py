@@ -6,12 +6,10 @@ from pathlib import Path
 from typing import Any
 
 from fastapi.testclient import TestClient
+from shared_corpus import CORPUS  # noqa: E402,F401  (re-exported for the API tests)
 
 from service.app import create_app
 from service.settings import Settings
-
-#: The repository's sibling directory of third-party CAD files (read-only).
-CORPUS = Path(__file__).resolve().parents[2].parent / "shared" / "corpus"
 
 
 def make_client(data_dir: Path, **overrides: Any) -> TestClient:
