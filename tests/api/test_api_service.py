@@ -116,7 +116,7 @@ def test_opencascade_never_loads_in_the_server_process(tmp_path) -> None:
     """Kernel routes, models and cached lookups run in the server; only workers import OpenCascade."""
     script = textwrap.dedent(f"""
         import sys
-        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        sys.path[:0] = [{str(Path(__file__).parent)!r}, {str(Path(__file__).parents[1])!r}]
         from api_helpers import make_client
         with make_client({str(tmp_path)!r}, prestart_workers=False) as c:
             curve = c.post("/v1/curves/circle", json={{"center": [5, 0, 0], "radius": 1, "normal": [0, 1, 0]}})
