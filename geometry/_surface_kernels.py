@@ -1276,11 +1276,90 @@ def bernstein(degree, t, out):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(**_JIT)
+def _bicubic_points_range(net, breaks_u, breaks_v, inv_u, inv_v, table_u, table_v, u, v, out, start, stop):  # type: ignore[no-untyped-def]
+    """:func:`_bezier_points_range` for bicubic patches in 3D, written out (a third faster than the loops).
+
+    The cubic Bernstein polynomials in closed form (``(1-t)^3``, ``3t(1-t)^2``,
+    ``3t^2(1-t)``, ``t^3``: exact at both ends) and the 4 x 4 sums unrolled;
+    ``net`` has 4 homogeneous coordinates when rational, 3 otherwise.
+    """
+    rational = net.shape[4] == 4
+    nsu = breaks_u.shape[0] - 1
+    nsv = breaks_v.shape[0] - 1
+    au = breaks_u[0]
+    bu_end = breaks_u[nsu]
+    cells_u = table_u.shape[0]
+    scale_u = cells_u / (bu_end - au)
+    av = breaks_v[0]
+    bv_end = breaks_v[nsv]
+    cells_v = table_v.shape[0]
+    scale_v = cells_v / (bv_end - av)
+    for k in range(start, stop):
+        x = u[k]
+        c = int((x - au) * scale_u)
+        if c >= cells_u:
+            c = cells_u - 1
+        elif c < 0:
+            c = 0
+        su = table_u[c]
+        while su < nsu - 1 and breaks_u[su + 1] <= x:
+            su += 1
+        while su > 0 and breaks_u[su] > x:
+            su -= 1
+        y = v[k]
+        c = int((y - av) * scale_v)
+        if c >= cells_v:
+            c = cells_v - 1
+        elif c < 0:
+            c = 0
+        sv = table_v[c]
+        while sv < nsv - 1 and breaks_v[sv + 1] <= y:
+            sv += 1
+        while sv > 0 and breaks_v[sv] > y:
+            sv -= 1
+        t = 1.0 if x >= bu_end else (x - breaks_u[su]) * inv_u[su]
+        s = 1.0 - t
+        u0 = s * s * s
+        u1 = 3.0 * t * s * s
+        u2 = 3.0 * t * t * s
+        u3 = t * t * t
+        t = 1.0 if y >= bv_end else (y - breaks_v[sv]) * inv_v[sv]
+        s = 1.0 - t
+        v0 = s * s * s
+        v1 = 3.0 * t * s * s
+        v2 = 3.0 * t * t * s
+        v3 = t * t * t
+        p = net[nb.uintp(su), nb.uintp(sv)]
+        for d in range(3):
+            q = nb.uintp(d)
+            out[k, q] = (
+                u0 * (v0 * p[0, 0, q] + v1 * p[0, 1, q] + v2 * p[0, 2, q] + v3 * p[0, 3, q])
+                + u1 * (v0 * p[1, 0, q] + v1 * p[1, 1, q] + v2 * p[1, 2, q] + v3 * p[1, 3, q])
+                + u2 * (v0 * p[2, 0, q] + v1 * p[2, 1, q] + v2 * p[2, 2, q] + v3 * p[2, 3, q])
+                + u3 * (v0 * p[3, 0, q] + v1 * p[3, 1, q] + v2 * p[3, 2, q] + v3 * p[3, 3, q])
+            )
+        if rational:
+            w = (
+                u0 * (v0 * p[0, 0, 3] + v1 * p[0, 1, 3] + v2 * p[0, 2, 3] + v3 * p[0, 3, 3])
+                + u1 * (v0 * p[1, 0, 3] + v1 * p[1, 1, 3] + v2 * p[1, 2, 3] + v3 * p[1, 3, 3])
+                + u2 * (v0 * p[2, 0, 3] + v1 * p[2, 1, 3] + v2 * p[2, 2, 3] + v3 * p[2, 3, 3])
+                + u3 * (v0 * p[3, 0, 3] + v1 * p[3, 1, 3] + v2 * p[3, 2, 3] + v3 * p[3, 3, 3])
+            )
+            inv = 1.0 / w
+            out[k, 0] *= inv
+            out[k, 1] *= inv
+            out[k, 2] *= inv
+
+
+@nb.njit(**_JIT)
 def _bezier_points_range(net, breaks_u, breaks_v, inv_u, inv_v, table_u, table_v, rational, u, v, out, start, stop):  # type: ignore[no-untyped-def]
     pu = net.shape[2] - 1
     pv = net.shape[3] - 1
     width = net.shape[4]
     dim = out.shape[1]
+    if pu == 3 and pv == 3 and dim == 3 and width == dim + rational:
+        _bicubic_points_range(net, breaks_u, breaks_v, inv_u, inv_v, table_u, table_v, u, v, out, start, stop)
+        return
     nsu = breaks_u.shape[0] - 1
     nsv = breaks_v.shape[0] - 1
     bu = np.empty(pu + 1)

@@ -45,6 +45,21 @@ def test_evaluate_equals_the_recursive_definition(surface: BSplineSurface) -> No
     np.testing.assert_allclose(ours, naive, rtol=0, atol=1e-12 * scale(surface))
 
 
+@settings(max_examples=40)
+@given(surfaces(degree=3, rational=None, clamped=None, dim=3))
+def test_bicubic_fast_path_equals_the_recursive_definition(surface: BSplineSurface) -> None:
+    """Bicubic 3D surfaces take their own unrolled kernel; every knot and both ends of the domain included."""
+    u, v = grid_samples(surface, 7)
+    ours = surface.evaluate(u, v)
+    naive = np.array([naive_surface(surface, x, y) for x, y in zip(u, v)])
+    np.testing.assert_allclose(ours, naive, rtol=0, atol=1e-12 * scale(surface))
+    corners = surface.evaluate([surface.domain_u[0], surface.domain_u[1]], [surface.domain_v[0], surface.domain_v[1]])
+    if surface.knots_u[0] == surface.knots_u[3] and surface.knots_v[0] == surface.knots_v[3]:
+        np.testing.assert_allclose(corners[0], surface.control_points[0, 0], rtol=0, atol=1e-15 * scale(surface))
+    if surface.knots_u[-1] == surface.knots_u[-4] and surface.knots_v[-1] == surface.knots_v[-4]:
+        np.testing.assert_allclose(corners[1], surface.control_points[-1, -1], rtol=0, atol=1e-15 * scale(surface))
+
+
 @given(surfaces(rational=False, clamped=None, dim=2), st.integers(0, 3))
 def test_non_rational_values_and_derivatives_match_scipy_ndbspline(surface: BSplineSurface, order: int) -> None:
     (a, b), (c, d) = surface.domain_u, surface.domain_v

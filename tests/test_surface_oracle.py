@@ -82,10 +82,11 @@ def surfaces(
     rational: bool | None = None,
     clamped: bool | None = True,
     dim: int | tuple[int, ...] = 3,
+    degree: int | None = None,
 ) -> BSplineSurface:
-    """Valid random surfaces: degrees 1..max_degree, repeated interior knots, random weights."""
-    pu = draw(st.integers(1, max_degree))
-    pv = draw(st.integers(1, max_degree))
+    """Valid random surfaces: degrees 1..max_degree (or both ``degree``), repeated interior knots, random weights."""
+    pu = degree or draw(st.integers(1, max_degree))
+    pv = degree or draw(st.integers(1, max_degree))
     nu = draw(st.integers(pu + 1, pu + 6))
     nv = draw(st.integers(pv + 1, pv + 6))
     is_clamped = draw(st.booleans()) if clamped is None else clamped
