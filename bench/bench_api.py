@@ -16,9 +16,9 @@ directly) is timed alongside as the peer, so the ratio shows what the service la
 
 Goals: evaluate and interpolate p99 under 20 ms at 8 clients; STEP export of a small model p99 under
 100 ms. The load generator shares the machine with the server: figures are indicative. The httpx client
-needs about as much CPU per request as the server, so the kernel routes are measured a second time with
-``wrk`` (C, one thread; ``make bench`` installs it from Debian's packages), which leaves the CPU to the
-server. Finally the
+needs about as much CPU per request as the server, so the kernel routes and a small model's STEP export
+(a new ``timestamp`` each request: always a cache miss) are measured a second time with ``wrk`` (C, one
+thread; ``make bench`` installs it from Debian's packages), which leaves the CPU to the server. Finally the
 server-side time of the kernel routes is measured by calling the ASGI app in-process (no sockets, no
 client), which separates the service's own cost from the load generator's.
 """
@@ -182,7 +182,7 @@ def scenarios(url: str) -> tuple[dict[str, Request], dict[str, Any]]:
     return ({"curves/evaluate 1000": evaluate, "curves/interpolate 500": interpolate,
              "circle->model->step": circle_to_step, "step export (cache hit)": step_hit,
              "torus mesh glb 1e-3": torus_glb},
-            {"step_latencies": step_latencies, "torus_id": torus_id})
+            {"step_latencies": step_latencies, "torus_id": torus_id, "ring_id": ring_id})
 
 
 def _row(name: str, clients: int, latencies: list[float], elapsed: float, goal: str = "") -> tuple[str, ...]:
@@ -198,20 +198,35 @@ def _verdict(p99: float, limit: float) -> str:
 WRK = shutil.which("wrk")
 
 
-def _wrk(url: str, path: str, body: bytes, clients: int, seconds: float) -> tuple[float, float, float]:
-    """Requests/s, p50 and p99 ms of ``wrk`` POSTing ``body`` with ``clients`` connections (one thread)."""
+def _wrk(url: str, path: str, body: bytes | None, clients: int, seconds: float) -> tuple[float, float, float]:
+    """Requests/s, p50 and p99 ms of ``wrk`` with ``clients`` connections (one thread).
+
+    With a ``body`` it POSTs it as JSON to ``path``; without one it GETs ``path`` with a new
+    ``timestamp`` query parameter on every request (a fresh export, never a cache hit).
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        payload = Path(tmp) / "body.json"
-        payload.write_bytes(body)
-        script = Path(tmp) / "post.lua"
-        script.write_text(
-            'wrk.method = "POST"\nwrk.headers["Content-Type"] = "application/json"\n'
-            f'local f = io.open("{payload}", "rb"); wrk.body = f:read("*all"); f:close()\n'
-        )
+        script = Path(tmp) / "load.lua"
+        if body is None:
+            script.write_text(
+                "local n = 0\n"
+                "request = function()\n"
+                "  n = n + 1\n"
+                f'  return wrk.format("GET", "{path}?timestamp=" .. os.date("!%Y-%m-%dT%H:%M:%S", 1.7e9 + n))\n'
+                "end\n"
+            )
+        else:
+            payload = Path(tmp) / "body.json"
+            payload.write_bytes(body)
+            script.write_text(
+                'wrk.method = "POST"\nwrk.headers["Content-Type"] = "application/json"\n'
+                f'local f = io.open("{payload}", "rb"); wrk.body = f:read("*all"); f:close()\n'
+            )
         out = subprocess.run(
             [WRK or "wrk", "-t1", f"-c{clients}", f"-d{seconds:g}s", "--latency", "-s", str(script), url + path],
             capture_output=True, text=True, check=True, timeout=seconds + 60,
         ).stdout
+    if re.search(r"Non-2xx or 3xx responses", out):
+        raise RuntimeError(f"wrk saw failed requests:\n{out}")
 
     def latency(label: str) -> float:
         match = re.search(rf"{label}%\s+([\d.]+)(us|ms|s)\b", out)
@@ -225,17 +240,18 @@ def _wrk(url: str, path: str, body: bytes, clients: int, seconds: float) -> tupl
     return float(rate.group(1)), latency("50"), latency("99")
 
 
-def _wrk_rows(url: str) -> list[tuple[str, ...]]:
+def _wrk_rows(url: str, ring_id: str) -> list[tuple[str, ...]]:
     rows = []
-    bodies = {
-        "curves/evaluate 1000": ("/v1/curves/evaluate", json.dumps({"curve": CUBIC, "params": PARAMS}).encode()),
-        "curves/interpolate 500": ("/v1/curves/interpolate", json.dumps({"points": POINTS, "degree": 3}).encode()),
+    loads: dict[str, tuple[str, bytes | None, float]] = {
+        "curves/evaluate 1000": ("/v1/curves/evaluate", json.dumps({"curve": CUBIC, "params": PARAMS}).encode(), 20),
+        "curves/interpolate 500": ("/v1/curves/interpolate", json.dumps({"points": POINTS, "degree": 3}).encode(), 20),
+        "export/step (cache miss)": (f"/v1/models/{ring_id}/export/step", None, 100),
     }
-    for name, (path, body) in bodies.items():
+    for name, (path, body, limit) in loads.items():
         _wrk(url, path, body, 2, 1.0)  # warm-up
         for clients in CONCURRENCY:
             rate, p50, p99 = _wrk(url, path, body, clients, DURATION)
-            goal = _verdict(p99, 20) if clients == 8 else ""
+            goal = _verdict(p99, limit) if clients == 8 else ""
             rows.append((name, str(clients), f"{rate:.1f}", f"{p50:.1f}", f"{p99:.1f}", goal))
     return rows
 
@@ -314,12 +330,13 @@ def main() -> None:
                         step_p99 = float(np.percentile(steps, 99) * 1000)
                         rows.append(_row("  of which GET export/step", clients, steps, elapsed,
                                          _verdict(step_p99, 100) if clients == 8 else ""))
-            wrk_rows = _wrk_rows(server.url) if WRK else []
+            wrk_rows = _wrk_rows(server.url, extra["ring_id"]) if WRK else []
         print(f"\nloopback load, 2 worker processes, {DURATION:g} s per row (noisy: client and server share 2 cores)")
         print("load generator: asyncio httpx client in Python (it needs about as much CPU per request as the server)")
         table(rows, ("scenario", "clients", "requests", "req/s", "p50 ms", "p99 ms", "goal"))
         if wrk_rows:
-            print("\nthe kernel routes again with wrk (a C load generator, one thread): the server gets the CPU")
+            print("\nagain with wrk (a C load generator, one thread): the server gets the CPU;")
+            print("the STEP export of the ring model asks for a new timestamp each time, so the exporter always runs")
             table(wrk_rows, ("scenario", "clients", "req/s", "p50 ms", "p99 ms", "goal"))
         else:
             print("\n(wrk is not installed: `make bench` installs it from Debian's packages; httpx figures only)")
