@@ -16,26 +16,9 @@ from scipy.interpolate import BSpline, make_interp_spline, make_lsq_spline
 
 import geometry
 from bench.common import best_time, table, verdict
+from service.occ.bridge import curve_to_occ
 
 COUNT = 1_000_000
-
-
-def _occ_curve(curve: geometry.BSplineCurve):  # type: ignore[no-untyped-def]
-    from OCP.Geom import Geom_BSplineCurve
-    from OCP.gp import gp_Pnt
-    from OCP.TColgp import TColgp_Array1OfPnt
-    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
-
-    values, mults = geometry.distinct_knots(curve.knots)
-    poles = TColgp_Array1OfPnt(1, curve.n_control)
-    for i, p in enumerate(curve.control_points, 1):
-        poles.SetValue(i, gp_Pnt(*map(float, p)))
-    knots = TColStd_Array1OfReal(1, values.size)
-    multiplicities = TColStd_Array1OfInteger(1, values.size)
-    for i, (v, m) in enumerate(zip(values, mults), 1):
-        knots.SetValue(i, float(v))
-        multiplicities.SetValue(i, int(m))
-    return Geom_BSplineCurve(poles, knots, multiplicities, curve.degree, False)
 
 
 def evaluation() -> None:
@@ -79,7 +62,7 @@ def evaluation() -> None:
 
     # The slow peers on a sample of the parameters, rates extrapolated.
     sample = t_random[:20_000]
-    occ = _occ_curve(ours)
+    occ = curve_to_occ(ours)
     occ_time = best_time(lambda: [occ.Value(float(x)) for x in sample], repeat=3)
     import splipy
 

@@ -12,6 +12,7 @@ import numpy as np
 
 import geometry
 from bench.common import best_time, table, verdict
+from service.occ.bridge import surface_to_occ
 
 COUNT = 1_000_000
 GRID = 1000
@@ -26,36 +27,6 @@ def _surface() -> geometry.BSplineSurface:
     return geometry.BSplineSurface(
         3, 3, knots(), knots(), rng.uniform(-1, 1, (20, 20, 3)), rng.uniform(0.5, 2.0, (20, 20))
     )
-
-
-def _occ(surface: geometry.BSplineSurface):  # type: ignore[no-untyped-def]
-    from OCP.Geom import Geom_BSplineSurface
-    from OCP.gp import gp_Pnt
-    from OCP.TColgp import TColgp_Array2OfPnt
-    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal, TColStd_Array2OfReal
-
-    def reals(values: np.ndarray) -> TColStd_Array1OfReal:
-        array = TColStd_Array1OfReal(1, len(values))
-        for i, x in enumerate(values, 1):
-            array.SetValue(i, float(x))
-        return array
-
-    def ints(values: np.ndarray) -> TColStd_Array1OfInteger:
-        array = TColStd_Array1OfInteger(1, len(values))
-        for i, x in enumerate(values, 1):
-            array.SetValue(i, int(x))
-        return array
-
-    nu, nv = surface.n_control_u, surface.n_control_v
-    poles = TColgp_Array2OfPnt(1, nu, 1, nv)
-    weights = TColStd_Array2OfReal(1, nu, 1, nv)
-    for i in range(nu):
-        for j in range(nv):
-            poles.SetValue(i + 1, j + 1, gp_Pnt(*map(float, surface.control_points[i, j])))
-            weights.SetValue(i + 1, j + 1, float(surface.weights[i, j]))  # type: ignore[index]
-    ku, mu = geometry.distinct_knots(surface.knots_u)
-    kv, mv = geometry.distinct_knots(surface.knots_v)
-    return Geom_BSplineSurface(poles, weights, reals(ku), reals(kv), ints(mu), ints(mv), 3, 3, False, False)
 
 
 def _splipy(surface: geometry.BSplineSurface):  # type: ignore[no-untyped-def]
@@ -95,7 +66,7 @@ def main() -> None:
     grid = np.linspace(0.0, 1.0, GRID)
     surface.evaluate(u[:10], v[:10])
     surface.evaluate_grid(grid[:3], grid[:3])
-    occ = _occ(surface)
+    occ = surface_to_occ(surface)
     spl = _splipy(surface)
     gdl = _geomdl(surface)
     # the peers agree with us (1e-12 relative) before they are timed

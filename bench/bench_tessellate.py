@@ -23,42 +23,9 @@ import numpy as np
 import geometry
 from bench.common import table
 from geometry.tessellate import SAMPLES
+from service.occ.bridge import face_from_surface
 
 ANGULAR = 0.5  # OpenCascade's angular deflection (radians); knotwork gets the same as angular_tolerance
-
-
-def _occ_face(surface: geometry.BSplineSurface):  # type: ignore[no-untyped-def]
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
-    from OCP.Geom import Geom_BSplineSurface
-    from OCP.gp import gp_Pnt
-    from OCP.TColgp import TColgp_Array2OfPnt
-    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal, TColStd_Array2OfReal
-
-    def reals(values: np.ndarray) -> TColStd_Array1OfReal:
-        array = TColStd_Array1OfReal(1, len(values))
-        for i, x in enumerate(values, 1):
-            array.SetValue(i, float(x))
-        return array
-
-    def ints(values: np.ndarray) -> TColStd_Array1OfInteger:
-        array = TColStd_Array1OfInteger(1, len(values))
-        for i, x in enumerate(values, 1):
-            array.SetValue(i, int(x))
-        return array
-
-    nu, nv = surface.n_control_u, surface.n_control_v
-    poles = TColgp_Array2OfPnt(1, nu, 1, nv)
-    weights = TColStd_Array2OfReal(1, nu, 1, nv)
-    for i in range(nu):
-        for j in range(nv):
-            poles.SetValue(i + 1, j + 1, gp_Pnt(*map(float, surface.control_points[i, j])))
-            weights.SetValue(i + 1, j + 1, float(surface.weights[i, j]))  # type: ignore[index]
-    ku, mu = geometry.distinct_knots(surface.knots_u)
-    kv, mv = geometry.distinct_knots(surface.knots_v)
-    occ = Geom_BSplineSurface(
-        poles, weights, reals(ku), reals(kv), ints(mu), ints(mv), surface.degree_u, surface.degree_v, False, False
-    )
-    return BRepBuilderAPI_MakeFace(occ, 1e-7).Face()
 
 
 def _occ_mesh(make_face, deflection: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, object]:  # type: ignore[no-untyped-def]
@@ -135,7 +102,7 @@ def main() -> None:
     for name, surface in cases.items():
         evaluate = _ours_evaluator(surface)
         for tolerance in (1e-2, 1e-3):
-            nodes, uv, triangles, occ_time, _ = _occ_mesh(lambda s=surface: _occ_face(s), tolerance)
+            nodes, uv, triangles, occ_time, _ = _occ_mesh(lambda s=surface: face_from_surface(s), tolerance)
             occ_dev = _deviation(evaluate, nodes[triangles], uv[triangles])
             mesh, ours_time = _ours(surface, tolerance, ANGULAR)
             ours_dev = _deviation(evaluate, mesh.vertices[mesh.triangles], mesh.corner_uv)

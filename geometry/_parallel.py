@@ -3,13 +3,29 @@
 numba's default threading layer (workqueue, the one available when neither
 TBB nor OpenMP is installed) aborts the process when two threads enter
 parallel regions at once. Every ``parallel=True`` kernel is therefore
-entered through :data:`lock` with a non-blocking acquire; a thread that
-finds it taken runs the serial kernel instead, so concurrent requests never
-wait on each other and never run two parallel regions together.
+entered through :func:`run`, which takes :data:`lock` with a non-blocking
+acquire; a thread that finds it taken runs the serial kernel instead, so
+concurrent requests never wait on each other and never run two parallel
+regions together.
 """
 
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
+from typing import Any
+
+from .tolerances import PARALLEL_MIN_POINTS
 
 lock = threading.Lock()
+
+
+def run(work: int, serial: Callable[..., Any], parallel: Callable[..., Any], *args: Any) -> None:
+    """``parallel(*args)`` for ``work >= PARALLEL_MIN_POINTS`` when the lock is free, else ``serial(*args)``."""
+    if work >= PARALLEL_MIN_POINTS and lock.acquire(blocking=False):
+        try:
+            parallel(*args)
+        finally:
+            lock.release()
+    else:
+        serial(*args)

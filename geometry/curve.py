@@ -24,7 +24,6 @@ from .tolerances import (
     MAX_DEGREE,
     MAX_WEIGHT,
     MIN_WEIGHT,
-    PARALLEL_MIN_POINTS,
     REMOVE_KNOT_TOLERANCE,
 )
 
@@ -487,13 +486,9 @@ def evaluate_points(
     out: FloatArray,
 ) -> None:
     """Fill ``out`` with curve points at the valid parameters ``t`` (on all cores for large batches)."""
-    if t.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
-        try:
-            _kernels.curve_points_parallel(knots, degree, cpts, table, rational, t, out)
-        finally:
-            _parallel.lock.release()
-    else:
-        _kernels.curve_points(knots, degree, cpts, table, rational, t, out)
+    _parallel.run(
+        t.size, _kernels.curve_points, _kernels.curve_points_parallel, knots, degree, cpts, table, rational, t, out
+    )
 
 
 def _snap_runs(knots: FloatArray) -> FloatArray:

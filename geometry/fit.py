@@ -357,31 +357,8 @@ def approximate(
             i = int(bad[0])
             raise FitError(f"weights[{i}] must be finite and positive, got {w[i]}", f"weights[{i}]")
     u = _parameters(q, method, False)
-    n = n_control - 1
     knots = approximation_knots(u, p, n_control)
-    dim = q.shape[1]
-    ab = np.zeros((p + 1, n + 1))
-    rhs = np.zeros((n + 1, dim))
-    _kernels.normal_equations_banded(knots, p, n, u, np.ascontiguousarray(w), q, ab, rhs)
-    control = np.empty((n + 1, dim))
-    control[0] = q[0]
-    control[n] = q[m]
-    if n >= 2:
-        # Move the fixed end points to the right-hand side: M[i, 0] = ab[p - i, 0]... in upper storage
-        # column j holds M[j - r, j] at row p - r.
-        interior_rhs = rhs[1:n].copy()
-        for r in range(1, p + 1):
-            # M[0, r] (row 0, column r) -> contribution to equation r
-            if r <= n - 1:
-                interior_rhs[r - 1] -= ab[p - r, r] * q[0]
-            # M[n - r, n] -> contribution to equation n - r
-            if n - r >= 1:
-                interior_rhs[n - r - 1] -= ab[p - r, n] * q[m]
-        interior = np.ascontiguousarray(ab[:, 1:n])
-        try:
-            control[1:n] = scipy.linalg.solveh_banded(interior, interior_rhs, check_finite=False)
-        except np.linalg.LinAlgError as exc:
-            raise FitError(f"points: the least-squares system is singular ({exc})", "points") from None
+    control = _least_squares_fixed_ends(u, knots, p, n_control, q, "points", w)
     curve = BSplineCurve._from_valid(p, knots, control, None)
     distances = np.linalg.norm(curve.evaluate(u) - q, axis=1)
     return Approximation(curve, u, float(distances.max()), float(distances.mean()))
@@ -493,26 +470,40 @@ def interpolate_surface(
 
 
 def _least_squares_fixed_ends(
-    parameters: FloatArray, knots: FloatArray, degree: int, n_control: int, data: FloatArray, field: str
+    parameters: FloatArray,
+    knots: FloatArray,
+    degree: int,
+    n_control: int,
+    data: FloatArray,
+    field: str,
+    weights: FloatArray | None = None,
 ) -> FloatArray:
-    """Least-squares control points of every column of ``data`` with the first and last points kept (9.4.1)."""
+    """Least-squares control points of every column of ``data`` with the first and last points kept (9.4.1).
+
+    ``weights`` (one per data row, all 1 by default) weigh the squared distances.
+    """
     p = degree
     m = data.shape[0] - 1
     n = n_control - 1
     columns = data.shape[1]
+    w = np.ones(m + 1) if weights is None else np.ascontiguousarray(weights)
     ab = np.zeros((p + 1, n + 1))
     rhs = np.zeros((n + 1, columns))
     _kernels.normal_equations_banded(
-        knots, p, n, np.ascontiguousarray(parameters), np.ones(m + 1), np.ascontiguousarray(data), ab, rhs
+        knots, p, n, np.ascontiguousarray(parameters), w, np.ascontiguousarray(data), ab, rhs
     )
     control = np.empty((n + 1, columns))
     control[0] = data[0]
     control[n] = data[m]
     if n >= 2:
+        # Move the fixed end points to the right-hand side. In upper banded storage
+        # column j holds M[j - r, j] at row p - r.
         interior_rhs = rhs[1:n].copy()
         for r in range(1, p + 1):
+            # M[0, r] (row 0, column r) -> contribution to equation r
             if r <= n - 1:
                 interior_rhs[r - 1] -= ab[p - r, r] * data[0]
+            # M[n - r, n] -> contribution to equation n - r
             if n - r >= 1:
                 interior_rhs[n - r - 1] -= ab[p - r, n] * data[m]
         interior = np.ascontiguousarray(ab[:, 1:n])

@@ -386,14 +386,16 @@ class BSplineSurface:
         """Fill ``out`` with points at valid, contiguous parameters (all cores for large batches)."""
         patches = self._bezier_patches
         if patches:
-            bezier_args = (*patches, self.is_rational, u, v, out)
-            if u.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
-                try:
-                    _surface_kernels.bezier_points_parallel(*bezier_args)
-                finally:
-                    _parallel.lock.release()
-            else:
-                _surface_kernels.bezier_points(*bezier_args)
+            _parallel.run(
+                u.size,
+                _surface_kernels.bezier_points,
+                _surface_kernels.bezier_points_parallel,
+                *patches,
+                self.is_rational,
+                u,
+                v,
+                out,
+            )
             return
         table_u, table_v = self._span_tables
         args = (
@@ -409,13 +411,7 @@ class BSplineSurface:
             v,
             out,
         )
-        if u.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
-            try:
-                _surface_kernels.surface_points_parallel(*args)
-            finally:
-                _parallel.lock.release()
-        else:
-            _surface_kernels.surface_points(*args)
+        _parallel.run(u.size, _surface_kernels.surface_points, _surface_kernels.surface_points_parallel, *args)
 
     def evaluate_grid(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
         """Points on the tensor grid ``us x vs``, sharing the basis work across rows and columns.
@@ -446,13 +442,9 @@ class BSplineSurface:
         _kernels.basis_table(self.knots_v, pv, self.n_control_v - 1, np.ascontiguousarray(gv), spans_v, basis_v)
         out = np.empty((gu.size, gv.size, self.dim))
         args = (pu, pv, self._cpts, self.is_rational, spans_u, basis_u, spans_v, basis_v, out)
-        if gu.size * gv.size >= PARALLEL_MIN_POINTS and gu.size > 1 and _parallel.lock.acquire(blocking=False):
-            try:
-                _surface_kernels.surface_grid_parallel(*args)
-            finally:
-                _parallel.lock.release()
-        else:
-            _surface_kernels.surface_grid(*args)
+        # the parallel kernel splits the rows: a single row stays on this thread
+        work = gu.size * gv.size if gu.size > 1 else 0
+        _parallel.run(work, _surface_kernels.surface_grid, _surface_kernels.surface_grid_parallel, *args)
         return out
 
     def derivatives(self, u: ArrayLike, v: ArrayLike, order: int = 1) -> FloatArray:
@@ -499,13 +491,9 @@ class BSplineSurface:
             order,
             flat,
         )
-        if u.size >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
-            try:
-                _surface_kernels.surface_low_derivatives_parallel(*args)
-            finally:
-                _parallel.lock.release()
-        else:
-            _surface_kernels.surface_low_derivatives(*args)
+        _parallel.run(
+            u.size, _surface_kernels.surface_low_derivatives, _surface_kernels.surface_low_derivatives_parallel, *args
+        )
         out = np.zeros((order + 1, order + 1, u.size, self.dim))
         for slot, (k, m) in enumerate(((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))):
             if k + m <= order:

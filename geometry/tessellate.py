@@ -55,7 +55,6 @@ from .surface import BSplineSurface
 from .tolerances import (
     MAX_TESSELLATION_TRIANGLES,
     MIN_TESSELLATION_RTOL,
-    PARALLEL_MIN_POINTS,
     SEAM_RTOL,
     ZERO_AREA_RTOL,
 )
@@ -948,13 +947,7 @@ def _deviations(surface: BSplineSurface, corners: FloatArray, corner_uv: FloatAr
             _surface_kernels.triangle_deviations_parallel,
             (*net, *measured),
         )
-    if out.size * SAMPLES.shape[0] >= PARALLEL_MIN_POINTS and _parallel.lock.acquire(blocking=False):
-        try:
-            parallel(*args)
-        finally:
-            _parallel.lock.release()
-    else:
-        serial(*args)
+    _parallel.run(out.size * SAMPLES.shape[0], serial, parallel, *args)
     return out
 
 

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import logging
 import os
-import resource
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -389,16 +388,6 @@ def make_worker_app(settings: Settings) -> Celery:
 
 
 # -- worker process hooks -----------------------------------------------------------
-def _limit_memory(mib: int) -> None:
-    if mib <= 0:
-        return
-    limit = mib * 1024 * 1024
-    _, hard = resource.getrlimit(resource.RLIMIT_AS)
-    if hard != resource.RLIM_INFINITY:
-        limit = min(limit, hard)
-    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-
-
 class _Heartbeat:
     """The worker node's heartbeat in Redis (what ``/healthz`` and ``/metrics`` of the API nodes report)."""
 
@@ -432,15 +421,10 @@ def preload() -> dict[str, Any]:
     Imports only: no kernel runs here (see ``child_init`` in :func:`install_worker_hooks`). Every pool
     process then starts with the libraries mapped and only loads the numba kernels itself.
     """
-    info: dict[str, Any] = {}
-    start = time.perf_counter()
-    try:
-        import OCP
+    from service.tasks import load_opencascade
 
-        info["ocp"] = str(getattr(OCP, "__version__", ""))
-        import service.exchange  # noqa: F401  (the format modules)
-    except Exception as exc:  # a worker without OpenCascade still runs the kernel tasks
-        log.warning("OpenCascade could not be loaded: %s", exc)
+    start = time.perf_counter()
+    info = load_opencascade()
     info["preload_seconds"] = round(time.perf_counter() - start, 3)
     return info
 
@@ -461,7 +445,9 @@ def install_worker_hooks(app: Celery, settings: Settings, warm_info: Mapping[str
         celery_log.propagate = False
 
     def child_init(**_: Any) -> None:
-        _limit_memory(settings.worker_memory_limit_mib)
+        from service.workers.process import limit_memory
+
+        limit_memory(settings.worker_memory_limit_mib)
         # The numba kernels run here, after the fork: with the OpenMP threading layer a process forked
         # from one that ran a parallel region is killed by libgomp when it runs one itself (measured:
         # SIGTERM on the first mesh export), so the main process only imports.

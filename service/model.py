@@ -246,6 +246,28 @@ def _brep_geometry(brep: bytes) -> tuple[list[dict[str, Any]], list[dict[str, An
     return [f.to_dict() for f in faces_from_shape(shape)], [c.to_dict() for c in curves_from_shape(shape)]
 
 
+def model_record(model: Model) -> dict[str, Any]:
+    """The model's own JSON: its kernel faces and curves, colours and mesh.
+
+    An imported B-rep is left out (storage keeps its BREP text beside this record);
+    :func:`model_to_json` adds its faces and curves as NURBS.
+    """
+    out: dict[str, Any] = {
+        "type": "model",
+        "name": model.name,
+        "faces": [f.to_dict() for f in model.faces],
+        "curves": [c.to_dict() for c in model.curves],
+        "color": _color_json(model.color),
+        "face_colors": [_color_json(c) for c in model.face_colors],
+    }
+    if model.mesh is not None:
+        out["mesh"] = {
+            "vertices": np.asarray(model.mesh.vertices).tolist(),
+            "triangles": np.asarray(model.mesh.triangles).tolist(),
+        }
+    return out
+
+
 def model_to_json(model: Model) -> dict[str, Any]:
     """The model's JSON (see the module docstring).
 
@@ -258,27 +280,13 @@ def model_to_json(model: Model) -> dict[str, Any]:
     are the B-rep's free edges. The conversion runs OpenCascade on imported
     geometry, so it runs in the sandbox (:mod:`service.occ.sandbox`).
     """
-    faces = [f.to_dict() for f in model.faces]
-    curves = [c.to_dict() for c in model.curves]
+    out = model_record(model)
     if model.brep is not None:
         from service.occ.sandbox import isolated
 
         brep_faces, brep_curves = isolated(_brep_geometry, model.brep, what="the NURBS conversion")
-        faces += brep_faces
-        curves += brep_curves
-    out: dict[str, Any] = {
-        "type": "model",
-        "name": model.name,
-        "faces": faces,
-        "curves": curves,
-        "color": _color_json(model.color),
-        "face_colors": [_color_json(c) for c in model.face_colors],
-    }
-    if model.mesh is not None:
-        out["mesh"] = {
-            "vertices": np.asarray(model.mesh.vertices).tolist(),
-            "triangles": np.asarray(model.mesh.triangles).tolist(),
-        }
+        out["faces"] += brep_faces
+        out["curves"] += brep_curves
     return out
 
 

@@ -87,10 +87,6 @@ def mesh_key(model_id: str, tolerance: float, angular_tolerance: float, relative
 
 
 # -- models ------------------------------------------------------------------
-def _color(value: Any) -> list[float] | None:
-    return None if value is None else [float(c) for c in value]
-
-
 def model_kind(model: Any) -> str:
     if model.brep is not None:
         return "brep"
@@ -103,25 +99,13 @@ def save_model(
     storage: Storage, model: Any, report: Mapping[str, Any] | None = None, source: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
     """Store ``model`` under its digest; returns its metadata. Idempotent (same model, same id)."""
-    from service.model import model_digest
+    from service.model import model_digest, model_record
 
     model_id = model_digest(model)
     prefix = model_prefix(model_id)
     if storage.exists(f"{prefix}/meta.json"):
         return dict(get_json(storage, f"{prefix}/meta.json"))
-    body = {
-        "type": "model",
-        "name": model.name,
-        "faces": [face.to_dict() for face in model.faces],
-        "curves": [curve.to_dict() for curve in model.curves],
-        "color": _color(model.color),
-        "face_colors": [_color(c) for c in model.face_colors],
-    }
-    if model.mesh is not None:
-        body["mesh"] = {
-            "vertices": np.asarray(model.mesh.vertices).tolist(),
-            "triangles": np.asarray(model.mesh.triangles).tolist(),
-        }
+    body = model_record(model)
     put_json(storage, f"{prefix}/model.json", body)
     if model.brep is not None:
         storage.put_bytes(f"{prefix}/model.brep", bytes(model.brep))
@@ -131,7 +115,7 @@ def save_model(
         "kind": model_kind(model),
         "faces": len(model.faces),
         "curves": len(model.curves),
-        "color": _color(model.color),
+        "color": body["color"],
         "created_at": _now(),
         "source": dict(source or {}),
         "report": dict(report or {}),
@@ -336,17 +320,22 @@ def model_geometry(storage: Storage, progress: Progress, model_id: str) -> dict[
     return {"key": key}
 
 
-def warmup() -> dict[str, Any]:
-    """Load OpenCascade and the kernels in a fresh worker; returns what it loaded (versions)."""
-    info: dict[str, Any] = {}
-    start = time.perf_counter()
+def load_opencascade() -> dict[str, Any]:
+    """Import OpenCascade and the exchange layer's format modules; ``{"ocp": version}``, or ``{}`` when it fails."""
     try:
         import OCP
 
-        info["ocp"] = str(getattr(OCP, "__version__", ""))
-        import service.exchange  # noqa: F401  (loads the format modules)
+        import service.exchange  # noqa: F401  (the format modules)
     except Exception as exc:  # a worker without OpenCascade still serves the kernel tasks
-        log.warning("OpenCascade warm-up failed: %s", exc)
+        log.warning("OpenCascade could not be loaded: %s", exc)
+        return {}
+    return {"ocp": str(getattr(OCP, "__version__", ""))}
+
+
+def warmup() -> dict[str, Any]:
+    """Load OpenCascade and the kernels in a fresh worker; returns what it loaded (versions)."""
+    start = time.perf_counter()
+    info = load_opencascade()
     try:
         import geometry
 

@@ -117,9 +117,8 @@ def _sew_free_faces(shape: Any) -> tuple[Any, bool]:
 def read(data: bytes) -> dict[str, Any]:
     """Read IGES ``data`` (runs in the sandbox child); same keys as :func:`service.exchange.step.read`."""
     check_header(data)
-    directory = tempfile.mkdtemp(prefix="knotwork-iges-")
-    path = os.path.join(directory, "input.igs")
-    try:
+    with tempfile.TemporaryDirectory(prefix="knotwork-iges-") as directory:
+        path = os.path.join(directory, "input.igs")
         with open(path, "wb") as handle:
             handle.write(data)
         reader = IGESCAFControl_Reader()
@@ -146,12 +145,6 @@ def read(data: bytes) -> dict[str, Any]:
         shape, sewn = _sew_free_faces(content.shape)
         unit_name = reader.IGESModel().GlobalSection().UnitName()
         unit = unit_name.ToCString() if unit_name is not None else None
-    finally:
-        try:
-            os.remove(path)
-        except OSError:
-            pass
-        os.rmdir(directory)
     return {
         "brep": brep_to_bytes(shape),
         "name": content.name,

@@ -44,18 +44,11 @@ def write(mesh: MeshData, tolerance: float, angular_tolerance: float) -> bytes:
     triangulation.Deflection(min(mesh.deviation or 0.0, tolerance))
     face = TopoDS_Face()
     BRep_Builder().MakeFace(face, triangulation)
-    directory = tempfile.mkdtemp(prefix="knotwork-wrl-")
-    path = os.path.join(directory, "model.wrl")
-    try:
+    with tempfile.TemporaryDirectory(prefix="knotwork-wrl-") as directory:
+        path = os.path.join(directory, "model.wrl")
         export(cq.Shape.cast(face), path, exportType="VRML", tolerance=tolerance, angularTolerance=angular_tolerance)
         with open(path, "rb") as handle:
             return handle.read()
-    finally:
-        try:
-            os.remove(path)
-        except OSError:
-            pass
-        os.rmdir(directory)
 
 
 def read_points(data: bytes) -> NDArray[np.float64]:

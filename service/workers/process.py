@@ -42,7 +42,8 @@ class WorkerConfig:
     log_level: str = "INFO"
 
 
-def _limit_memory(mib: int) -> None:
+def limit_memory(mib: int) -> None:
+    """Cap this process's address space (``RLIMIT_AS``) at ``mib`` MiB, within the hard limit; 0 for none."""
     if mib <= 0:
         return
     limit = mib * 1024 * 1024
@@ -75,7 +76,7 @@ def main(conn: Connection, config: WorkerConfig) -> None:
     """Entry point of a worker process (runs until the parent sends ``None`` or closes the pipe)."""
     # Own process group: a timeout kills the worker and whatever it forked (OpenCascade sandboxes).
     os.setpgrp()
-    _limit_memory(config.memory_limit_mib)
+    limit_memory(config.memory_limit_mib)
     from service.logging import configure_logging, request_id_var
 
     configure_logging(config.log_level)

@@ -1,8 +1,8 @@
 // Tab "Approximation": data points (clicked or pasted), degree, number of control points; the least-squares curve
 // (POST /v1/curves/approximate) with its control points and the max and mean error the API reports.
 
-import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, hide, parsePoints, post, showMessage } from "./api.js";
-import { dataPointSketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
+import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, post } from "./api.js";
+import { dataPointSketch, degreeOptions, domainOf, pastedPoints, sampleParameters } from "./sketch.js";
 import { setCurve } from "./store.js";
 
 const CURVE_SAMPLES = 400;
@@ -52,18 +52,7 @@ export function setupApproximation() {
     state.parametrization = event.target.value;
     updater.run();
   });
-  const text = $("approx-points-text");
-  $("approx-points-apply").addEventListener("click", () => {
-    hide("approx-text-error");
-    try {
-      state.points = parsePoints(text.value);
-      text.removeAttribute("aria-invalid");
-      updater.run();
-    } catch (exc) {
-      text.setAttribute("aria-invalid", "true");
-      showMessage("approx-text-error", exc.message);
-    }
-  });
+  const text = pastedPoints("approx", state, () => updater.run());
   $("approx-example").addEventListener("click", () => {
     state.points = exampleData();
     text.value = formatPoints(state.points);

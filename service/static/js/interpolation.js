@@ -2,8 +2,8 @@
 // drawn from POST /v1/curves/evaluate at evenly spaced parameters plus the data points' own parameters,
 // so the drawn polyline passes through every data point.
 
-import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, hide, parsePoints, post, showMessage } from "./api.js";
-import { dataPointSketch, degreeOptions, domainOf, sampleParameters } from "./sketch.js";
+import { ApiError, Coalescer, ErrorBoard, fmt, formatPoints, post } from "./api.js";
+import { dataPointSketch, degreeOptions, domainOf, pastedPoints, sampleParameters } from "./sketch.js";
 import { setCurve } from "./store.js";
 
 const CURVE_SAMPLES = 400;
@@ -37,18 +37,7 @@ export function setupInterpolation() {
     state.closed = event.target.checked;
     updater.run();
   });
-  const text = $("interp-points-text");
-  $("interp-points-apply").addEventListener("click", () => {
-    hide("interp-text-error");
-    try {
-      state.points = parsePoints(text.value);
-      text.removeAttribute("aria-invalid");
-      updater.run();
-    } catch (exc) {
-      text.setAttribute("aria-invalid", "true");
-      showMessage("interp-text-error", exc.message);
-    }
-  });
+  const text = pastedPoints("interp", state, () => updater.run());
   $("interp-clear").addEventListener("click", () => {
     state.points = [];
     updater.run();

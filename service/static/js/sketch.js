@@ -1,6 +1,8 @@
 // A 2D sketch in an SVG: a grid in sketch units, editable points, and paths drawn from API results.
 // Sketch coordinates: x in [0, 10], y in [0, 6.25], y up. SVG user units: 100 per sketch unit, y down.
 
+import { hide, parsePoints, showMessage } from "./api.js";
+
 const NS = "http://www.w3.org/2000/svg";
 export const WORLD = { width: 10, height: 6.25 };
 const SCALE = 100;
@@ -245,7 +247,6 @@ export class Sketch {
   }
 }
 
-// Evenly spaced parameters over [a, b] merged with `extra` ones (sorted, without duplicates).
 // A sketch of data points kept in `state.points` (the caller may replace the array); `changed()` after every edit.
 export function dataPointSketch(element, prefix, state, changed) {
   return new Sketch(element, {
@@ -267,6 +268,25 @@ export function dataPointSketch(element, prefix, state, changed) {
   });
 }
 
+// The pasted-points field `${tab}-points-text`: its apply button `${tab}-points-apply` replaces `state.points`
+// (then `changed()`), or shows the parse error in `${tab}-text-error`. Returns the text field.
+export function pastedPoints(tab, state, changed) {
+  const text = document.getElementById(`${tab}-points-text`);
+  document.getElementById(`${tab}-points-apply`).addEventListener("click", () => {
+    hide(`${tab}-text-error`);
+    try {
+      state.points = parsePoints(text.value);
+      text.removeAttribute("aria-invalid");
+      changed();
+    } catch (exc) {
+      text.setAttribute("aria-invalid", "true");
+      showMessage(`${tab}-text-error`, exc.message);
+    }
+  });
+  return text;
+}
+
+// Evenly spaced parameters over [a, b] merged with `extra` ones (sorted, without duplicates).
 export function sampleParameters(a, b, count, extra = []) {
   const values = [];
   for (let i = 0; i < count; i++) values.push(i === count - 1 ? b : a + ((b - a) * i) / (count - 1));
