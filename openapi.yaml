@@ -577,12 +577,12 @@ paths:
         description: sha256 hex digest of the model.
       responses:
         '200':
-          description: 'The model as {"type": "model", "name", "faces", "curves", "color", "face_colors"}; an imported B-rep
-            becomes one NURBS face per face.'
+          description: The model as its document JSON (nodes and parts, version 1); an imported B-rep part becomes one NURBS
+            face per face.
           content:
             application/json:
               schema:
-                type: object
+                $ref: '#/components/schemas/DocumentSchema'
         '404':
           description: No such resource.
           content:
@@ -2132,11 +2132,13 @@ components:
             - $ref: '#/components/schemas/CurveSchema'
             - $ref: '#/components/schemas/SurfaceSchema'
             - $ref: '#/components/schemas/ModelGeometrySchema'
+            - $ref: '#/components/schemas/DocumentSchema'
             discriminator:
               propertyName: type
               mapping:
                 bspline_curve: '#/components/schemas/CurveSchema'
                 bspline_surface: '#/components/schemas/SurfaceSchema'
+                document: '#/components/schemas/DocumentSchema'
                 model: '#/components/schemas/ModelGeometrySchema'
           - type: 'null'
           title: Geometry
@@ -2179,7 +2181,7 @@ components:
       additionalProperties: false
       type: object
       title: CreateModelRequest
-      description: Either ``geometry`` (a curve, a surface or a whole model) or ``faces`` and/or ``curves``.
+      description: Either ``geometry`` (a curve, a surface, a flat model or a document) or ``faces`` and/or ``curves``.
       examples:
       - color: '#c0c0c0'
         geometry:
@@ -2636,6 +2638,159 @@ components:
         - 1
         - 0.7071067811865476
         - 1
+    DocumentSchema:
+      properties:
+        type:
+          type: string
+          const: document
+          title: Type
+        version:
+          type: integer
+          const: 1
+          title: Version
+          default: 1
+        name:
+          type: string
+          maxLength: 200
+          title: Name
+          default: model
+        unit:
+          anyOf:
+          - type: string
+            enum:
+            - mm
+            - cm
+            - m
+            - um
+            - km
+            - inch
+            - ft
+          - type: 'null'
+          title: Unit
+          default: mm
+        root:
+          type: string
+          pattern: ^[A-Za-z0-9_.:-]{1,64}$
+          title: Root
+          default: n0
+        nodes:
+          items:
+            $ref: '#/components/schemas/NodeSchema'
+          type: array
+          minItems: 1
+          title: Nodes
+        parts:
+          items:
+            $ref: '#/components/schemas/PartSchema'
+          type: array
+          minItems: 1
+          title: Parts
+      additionalProperties: false
+      type: object
+      required:
+      - type
+      - nodes
+      - parts
+      title: DocumentSchema
+      description: 'A CAD document, version 1: a tree of nodes (assemblies and instances) over parts (see the README).
+
+
+        Every node but the root has exactly one parent; a part used N times is stored once and referenced by
+
+        N instance nodes. Lengths are millimetres; ``unit`` records the source file''s unit.'
+      examples:
+      - name: pair
+        nodes:
+        - children:
+          - n1
+          - n2
+          id: n0
+          name: pair
+        - id: n1
+          name: ring_1
+          part: p0
+        - color: '#ff0000'
+          id: n2
+          name: ring_2
+          part: p0
+          transform:
+          - 1
+          - 0
+          - 0
+          - 5
+          - 0
+          - 1
+          - 0
+          - 0
+          - 0
+          - 0
+          - 1
+          - 0
+          - 0
+          - 0
+          - 0
+          - 1
+        parts:
+        - curves:
+          - control_points:
+            - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 0
+            - - 0
+              - 1
+              - 0
+            - - -1
+              - 1
+              - 0
+            - - -1
+              - 0
+              - 0
+            - - -1
+              - -1
+              - 0
+            - - 0
+              - -1
+              - 0
+            - - 1
+              - -1
+              - 0
+            - - 1
+              - 0
+              - 0
+            degree: 2
+            knots:
+            - 0
+            - 0
+            - 0
+            - 0.25
+            - 0.25
+            - 0.5
+            - 0.5
+            - 0.75
+            - 0.75
+            - 1
+            - 1
+            - 1
+            type: bspline_curve
+            weights:
+            - 1
+            - 0.7071067811865476
+            - 1
+            - 0.7071067811865476
+            - 1
+            - 0.7071067811865476
+            - 1
+            - 0.7071067811865476
+            - 1
+          id: p0
+          name: ring
+        root: n0
+        type: document
+        unit: mm
+        version: 1
     ErrorDetail:
       properties:
         code:
@@ -3627,6 +3782,35 @@ components:
         - 1
         - 1
         - 1
+    MeshInSchema:
+      properties:
+        vertices:
+          items:
+            items:
+              type: number
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          minItems: 1
+          title: Vertices
+        triangles:
+          items:
+            items:
+              type: integer
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          minItems: 1
+          title: Triangles
+      additionalProperties: false
+      type: object
+      required:
+      - vertices
+      - triangles
+      title: MeshInSchema
+      description: 'Imported triangles: vertices and counter-clockwise vertex-index triples (millimetres).'
     MeshResponse:
       properties:
         vertices:
@@ -3954,6 +4138,77 @@ components:
           self: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
         name: ring
         report: {}
+    NodeSchema:
+      properties:
+        id:
+          type: string
+          pattern: ^[A-Za-z0-9_.:-]{1,64}$
+          title: Id
+        name:
+          type: string
+          maxLength: 200
+          title: Name
+          default: node
+        transform:
+          anyOf:
+          - items:
+              type: number
+            type: array
+            maxItems: 16
+            minItems: 16
+          - type: 'null'
+          title: Transform
+          description: 'The local placement relative to the parent, a 4 x 4 matrix row-major: rigid or uniformly scaled (scale
+            > 0), last row [0, 0, 0, 1]. Absent or null: the identity.'
+        color:
+          anyOf:
+          - anyOf:
+            - items:
+                type: number
+                maximum: 1.0
+                minimum: 0.0
+              type: array
+            - type: string
+              pattern: ^#[0-9a-fA-F]{6}$
+            description: '[r, g, b] with components in [0, 1], or "#rrggbb".'
+          - type: 'null'
+          title: Color
+          description: 'An instance colour: overrides the part''s.'
+        layer:
+          anyOf:
+          - type: string
+            maxLength: 200
+          - type: 'null'
+          title: Layer
+        product:
+          anyOf:
+          - type: string
+            maxLength: 200
+          - type: 'null'
+          title: Product
+          description: An assembly's product name.
+        children:
+          anyOf:
+          - items:
+              type: string
+              pattern: ^[A-Za-z0-9_.:-]{1,64}$
+            type: array
+          - type: 'null'
+          title: Children
+          description: An assembly's child node ids, in order.
+        part:
+          anyOf:
+          - type: string
+            pattern: ^[A-Za-z0-9_.:-]{1,64}$
+          - type: 'null'
+          title: Part
+          description: The id of the part an instance places.
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      title: NodeSchema
+      description: 'A node of a document: an assembly (``children``) or an instance of one part (``part``).'
     ParamCount:
       properties:
         count:
@@ -3989,6 +4244,71 @@ components:
       - grid:
         - 20
         - 10
+    PartSchema:
+      properties:
+        id:
+          type: string
+          pattern: ^[A-Za-z0-9_.:-]{1,64}$
+          title: Id
+        name:
+          type: string
+          maxLength: 200
+          title: Name
+          default: part
+        color:
+          anyOf:
+          - anyOf:
+            - items:
+                type: number
+                maximum: 1.0
+                minimum: 0.0
+              type: array
+            - type: string
+              pattern: ^#[0-9a-fA-F]{6}$
+            description: '[r, g, b] with components in [0, 1], or "#rrggbb".'
+          - type: 'null'
+          title: Color
+        face_colors:
+          items:
+            anyOf:
+            - anyOf:
+              - items:
+                  type: number
+                  maximum: 1.0
+                  minimum: 0.0
+                type: array
+              - type: string
+                pattern: ^#[0-9a-fA-F]{6}$
+              description: '[r, g, b] with components in [0, 1], or "#rrggbb".'
+            - type: 'null'
+          type: array
+          title: Face Colors
+          description: Empty, or one per face.
+        layers:
+          items:
+            type: string
+          type: array
+          title: Layers
+        faces:
+          items:
+            $ref: '#/components/schemas/SurfaceSchema'
+          type: array
+          title: Faces
+        curves:
+          items:
+            $ref: '#/components/schemas/CurveSchema'
+          type: array
+          title: Curves
+        mesh:
+          anyOf:
+          - $ref: '#/components/schemas/MeshInSchema'
+          - type: 'null'
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      title: PartSchema
+      description: 'A part of a document: geometry stored once, placed by every node that refers to it.'
     PlotStyleSchema:
       properties:
         background:

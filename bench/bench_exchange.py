@@ -40,7 +40,7 @@ def revolved_solid():  # type: ignore[no-untyped-def]
     profile_points = np.column_stack((6.0 + 2.0 * np.cos(t) + 0.4 * np.cos(3 * t), np.zeros(t.size),
                                       3.0 * np.sin(t)))
     profile = geometry.interpolate(profile_points, 3, closed=True)
-    return Model(name="revolved", faces=(primitives.revolve(profile, (0, 0, 0), (0, 0, 1), 2 * math.pi),))
+    return Model.single("revolved", faces=(primitives.revolve(profile, (0, 0, 0), (0, 0, 1), 2 * math.pi),))
 
 
 def fifty_faces():  # type: ignore[no-untyped-def]
@@ -48,7 +48,7 @@ def fifty_faces():  # type: ignore[no-untyped-def]
     from service.model import Model
 
     centres = [(3.0 * (i % 10), 3.0 * (i // 10), 0.0) for i in range(50)]
-    return Model(name="fifty", faces=tuple(primitives.sphere(1.0, c) for c in centres))
+    return Model.single("fifty", faces=tuple(primitives.sphere(1.0, c) for c in centres))
 
 
 def _timed(ours, peer) -> tuple[float, float]:  # type: ignore[no-untyped-def]

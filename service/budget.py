@@ -4,13 +4,14 @@ Every path that meshes goes through these checks, in the API server and in
 the workers alike:
 
 * Kernel faces (NURBS from JSON, a kernel model): :func:`check_kernel_faces`
-  estimates the mesh from the control nets (:func:`estimate_triangles`, no
+  (and :func:`check_placed_faces` for a document's instances) estimates the
+  mesh from the control nets (:func:`estimate_triangles`, no
   meshing) and refuses before any tessellation starts. The server runs it
   before dispatching work (``POST /v1/tessellate``, the JSON mesh of a
   model, a mesh export, a conversion job of a kernel-JSON upload at
   submission); the workers run it again inside the task (an export, a mesh,
   a conversion job), where the model is at hand, via
-  :func:`service.exchange.exporting.make_mesh`.
+  :func:`service.exchange.exporting.mesh_parts`.
 * Imported B-reps: their trimmed faces have no estimate worth trusting, so
   BRepMesh's output is counted face by face, before the mesh arrays are
   built or anything is written (:func:`check_triangle_count` in
@@ -118,6 +119,52 @@ def check_kernel_faces(faces: Sequence[Any], tolerance: float, budget: int, fiel
     ``tolerance`` is absolute (see :func:`absolute_tolerance`). Returns the estimate.
     """
     estimate = sum(estimate_triangles(face, tolerance) for face in faces)
+    if estimate > budget:
+        raise TriangleBudgetExceeded(
+            f"{field}: a mesh within {tolerance:g} would need about {estimate} triangles, above the budget of "
+            f"{budget}; use a coarser tolerance",
+            field,
+        )
+    return estimate
+
+
+def check_placed_faces(
+    placed: Sequence[tuple[Sequence[Any], Any]], tolerance: float, relative: bool, budget: int,
+    field: str = "tolerance",
+) -> int:
+    """Refuse kernel faces placed in a document whose mesh within ``tolerance`` would exceed ``budget``.
+
+    Parameters
+    ----------
+    placed : sequence of (faces, transform)
+        One entry per instance: its part's kernel faces and its world placement, a (4, 4) matrix
+        ``[[s R, t], [0, 0, 0, 1]]`` (a part is meshed once, within ``tolerance / s``, and every
+        instance's triangles count).
+    tolerance : float
+        Relative to the diagonal of the placed control nets' box when ``relative`` (as
+        :func:`absolute_tolerance`), else absolute.
+
+    Returns the estimate. One instance at the identity gives :func:`check_kernel_faces`'s.
+    """
+    if relative and placed:
+        nets = []
+        for faces, matrix in placed:
+            m = np.asarray(matrix, dtype=np.float64)
+            for face in faces:
+                net = np.asarray(face.control_points, dtype=np.float64).reshape(-1, face.dim)
+                if net.shape[1] == 3:
+                    net = net @ m[:3, :3].T + m[:3, 3]
+                nets.append(net)
+        if nets and len({n.shape[1] for n in nets}) == 1:
+            tolerance = float(tolerance) * (float(np.linalg.norm(np.ptp(np.vstack(nets), axis=0))) or 1.0)
+    estimates: dict[tuple[int, float], int] = {}
+    estimate = 0
+    for faces, matrix in placed:
+        scale = float(np.cbrt(np.linalg.det(np.asarray(matrix, dtype=np.float64)[:3, :3])))
+        key = (id(faces), scale)
+        if key not in estimates:
+            estimates[key] = sum(estimate_triangles(face, tolerance / scale) for face in faces)
+        estimate += estimates[key]
     if estimate > budget:
         raise TriangleBudgetExceeded(
             f"{field}: a mesh within {tolerance:g} would need about {estimate} triangles, above the budget of "

@@ -93,6 +93,50 @@ def from_kernel_mesh(mesh: Mesh, mesher: str = "knotwork") -> MeshData:
     )
 
 
+def placed_mesh(mesh: MeshData, matrix: FloatArray, face_offset: int = 0) -> MeshData:
+    """``mesh`` placed by a rigid or uniformly scaled ``matrix`` (4, 4).
+
+    Vertices are transformed, normals rotated (a uniform scale keeps their
+    direction), ``face_index`` shifted by ``face_offset``; the tolerance and
+    the deviation scale with the placement's scale ``cbrt(det)``.
+    """
+    linear = np.asarray(matrix[:3, :3], dtype=np.float64)
+    scale = float(np.cbrt(np.linalg.det(linear)))
+    vertices = np.asarray(mesh.vertices) @ linear.T + matrix[:3, 3]
+    normals = None if mesh.normals is None else np.asarray(mesh.normals) @ (linear / scale).T
+    face_index = None if mesh.face_index is None else np.asarray(mesh.face_index) + face_offset
+    return MeshData(vertices, np.asarray(mesh.triangles), normals, face_index,
+                    None if mesh.tolerance is None else mesh.tolerance * scale,
+                    None if mesh.deviation is None else mesh.deviation * scale, mesh.mesher)
+
+
+def concatenated(meshes: list[MeshData], tolerance: float | None = None) -> MeshData:
+    """One mesh of several (not welded: bodies stay apart); ``tolerance`` replaces theirs when given.
+
+    Normals and face indices are kept when every mesh has them; the deviation
+    is the largest (None when one is unknown); the mesher is theirs, or their
+    names joined by ``+`` when they differ (``"knotwork+imported"``).
+    """
+    if not meshes:
+        return MeshData(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
+    offsets = np.cumsum([0] + [int(np.asarray(m.vertices).shape[0]) for m in meshes[:-1]])
+    vertices = np.concatenate([np.asarray(m.vertices, dtype=np.float64) for m in meshes])
+    triangles = np.concatenate([np.asarray(m.triangles, dtype=np.int64) + o for m, o in zip(meshes, offsets)])
+    normals = None
+    if all(m.normals is not None for m in meshes):
+        normals = np.concatenate([np.asarray(m.normals, dtype=np.float64) for m in meshes])
+    face_index = None
+    if all(m.face_index is not None for m in meshes):
+        face_index = np.concatenate([np.asarray(m.face_index, dtype=np.int64) for m in meshes])
+    deviations = [m.deviation for m in meshes]
+    deviation = None if any(d is None for d in deviations) else max(d for d in deviations if d is not None)
+    if tolerance is None:
+        tolerances = [m.tolerance for m in meshes]
+        tolerance = None if any(t is None for t in tolerances) else max(t for t in tolerances if t is not None)
+    mesher = "+".join(dict.fromkeys(m.mesher for m in meshes))
+    return MeshData(vertices, triangles, normals, face_index, tolerance, deviation, mesher)
+
+
 # -- welding and measuring ---------------------------------------------------------------------
 def weld(vertices: FloatArray, triangles: IntArray, rtol: float = WELD_RTOL) -> tuple[FloatArray, IntArray]:
     """Merge vertices closer than ``rtol`` times the bounding-box diagonal; drop collapsed triangles.

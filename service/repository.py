@@ -13,31 +13,32 @@ Layout::
     imports/<sha256>-<format>-<name digest>.json      what importing that upload as that format (under that
                                                       name) gave: model id, report
     models/<id>/meta.json                             name, kind, counts, colour, report, source, created_at
-    models/<id>/model.json                            the model's own JSON (service.model.model_record)
-    models/<id>/model.brep                            an imported B-rep (OpenCascade BREP text)
+    models/<id>/model.json                            the document's JSON (service.model.model_record): the
+                                                      tree, the parts, each B-rep part by its text's sha256
+    models/<id>/breps/<sha256>.brep                   one B-rep part (OpenCascade BREP text)
     models/<id>/geometry.json                         an imported model's kernel JSON (B-rep faces as NURBS)
     models/<id>/exports/<format>-<options digest><ext>   an export (+ ``.json`` sidecar: media type, report)
     models/<id>/meshes/<options digest>.json          a mesh JSON (service.mesh.mesh_json)
     jobs/<job id>/result<ext>                         a conversion job's own copy of its file
 
-Models are stored losslessly: kernel faces, curves and an imported mesh as
-the model JSON of :mod:`service.model`, an imported B-rep as OpenCascade's
-BREP text next to it. Nothing here imports OpenCascade or the exchange
+Models are stored losslessly: the document (its tree, kernel faces, curves and
+imported meshes) as the JSON of :mod:`service.model`, each imported B-rep part
+as OpenCascade's BREP text next to it. The record and the metadata answer
+``GET /v1/models/{id}`` without reading any BREP. Nothing here imports OpenCascade or the exchange
 layer: a key that needs a format's file extension takes it as an argument
 (``FormatInfo.extensions[0]`` of :data:`service.exchange.FORMATS`).
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping
 from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
 
-from geometry import BSplineCurve
-from geometry.surface import BSplineSurface
-from service.model import Model, model_digest, model_from_json, model_record, parse_color
+from service.model import Model, model_digest, model_from_json, model_from_record, model_record, parse_color
 from service.storage import NotFound, Storage, digest, get_json, put_json
 
 
@@ -89,7 +90,18 @@ def record_key(model_id: str) -> str:
 
 
 def brep_key(model_id: str) -> str:
+    """Where a model stored before documents kept its one B-rep (read, never written)."""
     return f"{model_prefix(model_id)}/model.brep"
+
+
+def brep_part_key(model_id: str, sha256: str) -> str:
+    """Where a B-rep part's BREP text is kept, by its sha256 (hex): a part's key holds nothing from a file."""
+    return f"{model_prefix(model_id)}/breps/{sha256}.brep"
+
+
+def digest_of(data: bytes) -> str:
+    """sha256 hex digest of bytes (a B-rep part's text, as the record names it)."""
+    return hashlib.sha256(data).hexdigest()
 
 
 def geometry_key(model_id: str) -> str:
@@ -121,38 +133,52 @@ def _now() -> str:
 
 
 def model_kind(model: Model) -> str:
-    """``"brep"`` (imported B-rep), ``"mesh"`` (imported triangles) or ``"geometry"`` (kernel NURBS)."""
-    if model.brep is not None:
+    """What the document's parts hold: ``"geometry"`` (kernel NURBS only), ``"brep"`` (an imported B-rep
+    part among them), ``"mesh"`` (imported triangles only) or ``"mixed"`` (kernel and mesh parts)."""
+    kinds = {part.kind for part in model.parts}
+    if "brep" in kinds:
         return "brep"
-    if model.mesh is not None:
-        return "mesh"
-    return "geometry"
+    if len(kinds) == 1:
+        return kinds.pop()
+    return "mixed"
 
 
 def save_model(
     storage: Storage, model: Model, report: Mapping[str, Any] | None = None, source: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
-    """Store ``model`` under its digest; returns its metadata. Idempotent (same model, same id)."""
+    """Store ``model`` under its digest; returns its metadata. Idempotent (same model, same id).
+
+    The record is the document's JSON with each B-rep part's BREP text by its sha256
+    (:func:`service.model.model_record`); each text goes to :func:`brep_part_key`.
+    """
     model_id = model_digest(model)
     if storage.exists(meta_key(model_id)):
         return dict(get_json(storage, meta_key(model_id)))
     body = model_record(model)
+    for part in model.parts:
+        if part.brep is not None:
+            storage.put_bytes(brep_part_key(model_id, digest_of(part.brep)), bytes(part.brep))
     put_json(storage, record_key(model_id), body)
-    if model.brep is not None:
-        storage.put_bytes(brep_key(model_id), bytes(model.brep))
+    instances = list(model.instances())
     meta = {
         "id": model_id,
         "name": model.name,
         "kind": model_kind(model),
-        "faces": len(model.faces),
-        "curves": len(model.curves),
-        "color": body["color"],
+        "faces": sum(len(instance.part.faces) for instance in instances),
+        "curves": sum(len(instance.part.curves) for instance in instances),
+        "color": body["parts"][0]["color"] if model.is_single else None,
+        "parts": len(model.parts),
+        "nodes": len(model.nodes),
+        "instances": len(instances),
+        "single": model.is_single,
+        "unit": model.unit,
         "created_at": _now(),
         "source": dict(source or {}),
         "report": dict(report or {}),
     }
-    if model.mesh is not None:
-        meta["triangles"] = int(np.asarray(model.mesh.triangles).shape[0])
+    triangles = [int(np.asarray(i.part.mesh.triangles).shape[0]) for i in instances if i.part.mesh is not None]
+    if triangles:
+        meta["triangles"] = sum(triangles)
     put_json(storage, meta_key(model_id), meta)
     return meta
 
@@ -169,20 +195,34 @@ def load_meta(storage: Storage, model_id: str) -> dict[str, Any]:
         raise ModelNotFound(model_id) from None
 
 
-def load_model(storage: Storage, model_id: str) -> Model:
-    """The stored model (raises :class:`ModelNotFound`, also when it is deleted while being read)."""
-    meta = load_meta(storage, model_id)
+def load_record(storage: Storage, model_id: str) -> dict[str, Any]:
+    """A stored model's record (the document JSON, B-rep parts by the sha256 of their text); no BREP is read."""
     try:
-        body = get_json(storage, record_key(model_id))
+        return dict(get_json(storage, record_key(model_id)))
+    except NotFound:
+        raise ModelNotFound(model_id) from None
+
+
+def load_model(storage: Storage, model_id: str) -> Model:
+    """The stored model (raises :class:`ModelNotFound`, also when it is deleted while being read).
+
+    Records stored before documents (a flat ``{"type": "model"}`` with its B-rep at
+    :func:`brep_key`) read as one-part documents.
+    """
+    meta = load_meta(storage, model_id)
+    body = load_record(storage, model_id)
+    try:
+        if body.get("type") == "document":
+            wanted = [p["brep"] for p in body.get("parts", ()) if isinstance(p, dict) and p.get("brep")]
+            breps = {sha: storage.get_bytes(brep_part_key(model_id, sha)) for sha in dict.fromkeys(wanted)}
+            return model_from_record(body, breps)
         brep = storage.get_bytes(brep_key(model_id)) if meta["kind"] == "brep" else None
     except NotFound:
         raise ModelNotFound(model_id) from None
     if brep is None:
         return model_from_json(body)
-    return Model(
-        name=body["name"],
-        faces=tuple(BSplineSurface.from_dict(f) for f in body.get("faces", ())),
-        curves=tuple(BSplineCurve.from_dict(c) for c in body.get("curves", ())),
+    return Model.single(
+        body["name"],
         color=parse_color(body.get("color")),
         face_colors=tuple(parse_color(c) for c in body.get("face_colors", ())),
         brep=brep,

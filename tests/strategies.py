@@ -78,3 +78,72 @@ def increasing_parameters(
     parameters /= parameters[-1]
     parameters[-1] = 1.0
     return parameters
+
+
+# -- CAD documents (service.model) ----------------------------------------------------------------------
+def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """The (3, 3) rotation of a quaternion ``(w, x, y, z)`` (normalised here; near zero: the identity)."""
+    norm = float(np.linalg.norm(quaternion))
+    w, x, y, z = quaternion / norm if norm > 1e-3 else np.array([1.0, 0.0, 0.0, 0.0])
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+@st.composite
+def placements(draw: st.DrawFn, scaled: bool = True) -> np.ndarray:
+    """A rigid (or, with ``scaled``, sometimes uniformly scaled) (4, 4) placement; sometimes the identity."""
+    if draw(st.integers(0, 4)) == 0:
+        return np.eye(4)
+    matrix = np.eye(4)
+    scale = draw(st.sampled_from([1.0, 1.0, 1.0, 0.5, 2.0, 25.4])) if scaled else 1.0
+    matrix[:3, :3] = scale * rotation_matrix(np.array(draw(st.tuples(*[st.floats(-1.0, 1.0)] * 4))))
+    matrix[:3, 3] = draw(st.tuples(*[st.floats(-500.0, 500.0)] * 3))
+    return matrix
+
+
+@st.composite
+def documents(draw: st.DrawFn, max_depth: int = 4, scaled: bool = True):  # type: ignore[no-untyped-def]
+    """A random :class:`service.model.Model`: a tree of assemblies over 1-3 kernel parts placed 1-n times.
+
+    Parts are small sphere and torus patches (cheap to build), nodes get random placements
+    (:func:`placements`), colours (or none), layers and product names; every part is placed at least once.
+    """
+    from geometry import primitives
+    from service.model import Model, Node, Part
+
+    colors = st.one_of(st.none(), st.tuples(*[st.sampled_from([0.0, 0.25, 0.5, 0.8, 1.0])] * 3))
+    shapes = [primitives.sphere(1.0), primitives.torus(5.0, 1.5), primitives.sphere(2.0, (1.0, 2.0, 3.0))]
+    count = draw(st.integers(1, 3))
+    parts = [Part(f"p{k}", f"part {k}", draw(colors), faces=(shapes[k],), layers=draw(st.sampled_from([(), ("L1",)])))
+             for k in range(count)]
+    nodes: list[Node] = []
+    counter = iter(range(100_000))
+
+    def make(depth: int) -> str:
+        node_id = f"n{next(counter)}"
+        if depth >= max_depth or (depth > 0 and draw(st.booleans())):
+            nodes.append(Node(node_id, f"leaf {node_id}", draw(placements(scaled)), draw(colors),
+                              draw(st.sampled_from([None, "layer"])), part=f"p{draw(st.integers(0, count - 1))}"))
+            return node_id
+        at = len(nodes)
+        nodes.append(Node(node_id))  # placeholder: the children get their ids first
+        children = tuple(make(depth + 1) for _ in range(draw(st.integers(1, 3))))
+        nodes[at] = Node(node_id, f"asm {node_id}", draw(placements(scaled)) if depth else np.eye(4), draw(colors),
+                         None, children, product=draw(st.sampled_from([None, f"product {node_id}"])))
+        return node_id
+
+    root = make(0)
+    used = {node.part for node in nodes}
+    missing = [part.id for part in parts if part.id not in used]
+    if missing:
+        top = nodes[0]
+        extra = [Node(f"x{part_id}", f"extra {part_id}", part=part_id) for part_id in missing]
+        children = (*top.children, *(n.id for n in extra)) if top.part is None else None
+        if children is None:  # the root is a leaf: put it and the extra instances under a new root
+            nodes = [Node("top", "top", children=(top.id, *(n.id for n in extra))), *nodes, *extra]
+            root = "top"
+        else:
+            nodes[0] = Node(top.id, top.name, top.transform, top.color, top.layer, children, product=top.product)
+            nodes.extend(extra)
+    return Model(draw(st.sampled_from(["doc", "assembly"])), tuple(parts), tuple(nodes), root)

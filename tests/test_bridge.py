@@ -356,7 +356,7 @@ def test_edges_of_model_curves_and_back():
     from service.model import Model
 
     curve = geometry.interpolate(np.random.default_rng(5).uniform(-2, 2, (9, 3)), 3)
-    built = bridge.shape_from_model(Model(name="wire", curves=(curve,)))
+    built = bridge.shape_from_model(Model.single("wire", curves=(curve,)))
     back = bridge.curves_from_shape(built.shape)
     assert len(back) == 1
     assert back[0] == curve

@@ -61,9 +61,9 @@ def test_convert_json_to_step_and_back(workdir):
     result = knotwork("convert", "torus.step", "again.json", cwd=workdir)
     assert result.returncode == 0, result.stderr
     document = json.loads((workdir / "again.json").read_text())
-    assert len(document["faces"]) == 1
-    np.testing.assert_allclose(document["faces"][0]["control_points"], primitives.torus(5.0, 1.5).control_points,
-                               rtol=5e-16, atol=1e-15)
+    assert len(document["parts"][0]["faces"]) == 1
+    np.testing.assert_allclose(document["parts"][0]["faces"][0]["control_points"],
+                               primitives.torus(5.0, 1.5).control_points, rtol=5e-16, atol=1e-15)
 
 
 @pytest.mark.parametrize("output,options", [("m.stl", ()), ("m.stl", ("--ascii",)), ("m.obj", ()), ("m.ply", ()),

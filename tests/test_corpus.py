@@ -95,7 +95,7 @@ def test_import_reports_what_opencascade_integrates(imported, name):
     assert report["volume"] == pytest.approx(volume, rel=1e-9)
     assert report["area"] == pytest.approx(area, rel=1e-9)
     assert report["solids"] >= 1
-    assert result.model.brep is not None and result.model.name
+    assert result.model.parts[0].brep is not None and result.model.name
 
 
 def test_unit_variants_of_the_cube_are_the_same_millimetre_cube(imported):
@@ -164,14 +164,14 @@ def face_samples(face, count: int = 7) -> np.ndarray:
 def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
     model = imported[name].model
     document = model_to_json(model)
-    shape = bridge.brep_from_bytes(model.brep)
+    shape = bridge.brep_from_bytes(model.parts[0].brep)
     faces = bridge.iter_faces(shape)
-    assert len(document["faces"]) == len(faces) == imported[name].report["faces"]
+    assert len(document["parts"][0]["faces"]) == len(faces) == imported[name].report["faces"]
     diagonal = float(np.linalg.norm(np.subtract(imported[name].report["bbox"]["max"],
                                                 imported[name].report["bbox"]["min"])))
     bound = 1e-9 * diagonal  # conversions to NURBS are exact for the analytic surfaces in these files
     sampled = 0
-    for face, data in zip(faces, document["faces"]):
+    for face, data in zip(faces, document["parts"][0]["faces"]):
         surface = BSplineSurface.from_dict(data)
         occ = bridge.surface_to_occ(surface)
         for point in face_samples(face):
@@ -185,4 +185,4 @@ def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
 def test_converted_json_reimports(imported):
     result = export_model(imported["cax-if_sg1-c5-214.stp"].model, "json")
     back = import_model(result.data, "json")
-    assert len(back.model.faces) == 16
+    assert len(back.model.parts[0].faces) == 16

@@ -42,11 +42,11 @@ SPHERE_AREA = 4 * math.pi * 2.0**2
 
 
 def torus() -> Model:
-    return Model(name="ring", faces=(primitives.torus(*TORUS),), color=(1.0, 0.5, 0.25))
+    return Model.single("ring", faces=(primitives.torus(*TORUS),), color=(1.0, 0.5, 0.25))
 
 
 def sphere() -> Model:
-    return Model(name="ball", faces=(primitives.sphere(2.0),))
+    return Model.single("ball", faces=(primitives.sphere(2.0),))
 
 
 def patch(rational: bool, seed: int = 2) -> BSplineSurface:
@@ -62,7 +62,7 @@ def patch(rational: bool, seed: int = 2) -> BSplineSurface:
 
 def faces_back(result) -> list[BSplineSurface]:
     document = model_to_json(result.model)
-    return [BSplineSurface.from_dict(f) for f in document["faces"]]
+    return [BSplineSurface.from_dict(f) for f in document["parts"][0]["faces"]]
 
 
 #: The files carry every digit (17 significant, see service.occ.text), but OpenCascade's STEP and
@@ -180,13 +180,13 @@ def test_step_round_trip_is_exact_nurbs(make, exact_volume, exact_area):
     assert back.report["volume"] == pytest.approx(exact_volume, rel=1e-9)
     assert back.report["area"] == pytest.approx(exact_area, rel=1e-9)
     (surface,) = faces_back(back)
-    assert_same_nurbs(surface, model.faces[0], READER_RTOL)
+    assert_same_nurbs(surface, model.parts[0].faces[0], READER_RTOL)
 
 
 @pytest.mark.parametrize("rational", [False, True])
 def test_step_keeps_a_spline_patch(rational):
     surface = patch(rational)
-    result = export_model(Model(name="patch", faces=(surface,)), "step")
+    result = export_model(Model.single("patch", faces=(surface,)), "step")
     assert (b"RATIONAL_B_SPLINE_SURFACE" in result.data) == rational
     assert b"B_SPLINE_SURFACE_WITH_KNOTS" in result.data
     assert result.report["volume"] is None  # an open face has no volume
@@ -206,20 +206,20 @@ def test_report_of_kernel_solids_matches_closed_forms():
 
     center = np.array([4.0, -2.0, 7.0])
     sphere = geometry.sphere(1.5, tuple(center))
-    report = export_model(Model(name="ball", faces=(sphere,)), "step").report
+    report = export_model(Model.single("ball", faces=(sphere,)), "step").report
     assert report["volume"] == pytest.approx(4 / 3 * np.pi * 1.5**3, rel=1e-12)
     assert report["area"] == pytest.approx(4 * np.pi * 1.5**2, rel=1e-12)
     np.testing.assert_allclose(report["centroid"], center, rtol=0, atol=1e-12 * 10)
     # two solids: volumes add, the centroid is the volume-weighted mean
     small = geometry.sphere(0.5, (0.0, 0.0, 0.0))
-    pair = export_model(Model(name="pair", faces=(sphere, small)), "step").report
+    pair = export_model(Model.single("pair", faces=(sphere, small)), "step").report
     v1, v2 = 4 / 3 * np.pi * 1.5**3, 4 / 3 * np.pi * 0.5**3
     assert pair["solids"] == 2
     assert pair["volume"] == pytest.approx(v1 + v2, rel=1e-12)
     np.testing.assert_allclose(pair["centroid"], center * v1 / (v1 + v2), rtol=0, atol=1e-11)
     # a torus: Pappus
     ring = geometry.torus(5.0, 1.5)
-    torus_report = export_model(Model(name="ring", faces=(ring,)), "iges").report
+    torus_report = export_model(Model.single("ring", faces=(ring,)), "iges").report
     assert torus_report["volume"] == pytest.approx(2 * np.pi**2 * 5.0 * 1.5**2, rel=1e-12)
     assert torus_report["area"] == pytest.approx(4 * np.pi**2 * 5.0 * 1.5, rel=1e-12)
 
@@ -241,7 +241,7 @@ def _cartesian_points(text: bytes) -> np.ndarray:
 
 @pytest.mark.parametrize("unit,name,factor", [("inch", b"INCH", 25.4), ("cm", b"CENTI", 10.0), ("m", b"METRE", 1000.0)])
 def test_step_units_scale_the_coordinates(unit, name, factor):
-    model = Model(name="ring", faces=(primitives.torus(5.0, 1.5, center=(10.0, 20.0, 30.0)),))
+    model = Model.single("ring", faces=(primitives.torus(5.0, 1.5, center=(10.0, 20.0, 30.0)),))
     mm = export_model(model, "step", ExportOptions(unit="mm")).data
     scaled = export_model(model, "step", ExportOptions(unit=unit)).data
     assert name in scaled
@@ -253,11 +253,11 @@ def test_step_units_scale_the_coordinates(unit, name, factor):
     assert back.report["unit"] == unit
     assert back.report["volume"] == pytest.approx(TORUS_VOLUME, rel=1e-9)
     (surface,) = faces_back(back)
-    np.testing.assert_allclose(surface.control_points, model.faces[0].control_points, rtol=1e-15, atol=1e-13)
+    np.testing.assert_allclose(surface.control_points, model.parts[0].faces[0].control_points, rtol=1e-15, atol=1e-13)
 
 
 def test_step_keeps_name_and_colors():
-    model = Model(name="two parts", faces=(primitives.sphere(1.0), primitives.torus(5.0, 1.0, (20.0, 0.0, 0.0))),
+    model = Model.single("two parts", faces=(primitives.sphere(1.0), primitives.torus(5.0, 1.0, (20.0, 0.0, 0.0))),
                   color=(0.1, 0.2, 0.3), face_colors=((1.0, 0.0, 0.0), (0.0, 0.5, 1.0)))
     result = export_model(model, "step")
     assert b"PRODUCT('two parts'" in result.data
@@ -268,13 +268,13 @@ def test_step_keeps_name_and_colors():
     assert b"DRAUGHTING_PRE_DEFINED_COLOUR('red')" in text  # pure red is one of STEP's predefined colours
     back = import_model(result.data, "step")
     assert back.model.name == "two parts"
-    np.testing.assert_allclose(back.model.color, model.color, atol=1e-6)
-    colors = [c for c in back.model.face_colors if c is not None]
+    np.testing.assert_allclose(back.model.parts[0].color, model.parts[0].color, atol=1e-6)
+    colors = [c for c in back.model.parts[0].face_colors if c is not None]
     assert len(colors) == 2
     assert {tuple(np.round(c, 6)) for c in colors} == {(1.0, 0.0, 0.0), (0.0, 0.5, 1.0)}
     # and they survive a re-export of the imported B-rep
     again = import_model(export_model(back.model, "step").data, "step")
-    assert {tuple(np.round(c, 6)) for c in again.model.face_colors if c is not None} == {(1.0, 0.0, 0.0),
+    assert {tuple(np.round(c, 6)) for c in again.model.parts[0].face_colors if c is not None} == {(1.0, 0.0, 0.0),
                                                                                           (0.0, 0.5, 1.0)}
 
 
@@ -313,13 +313,14 @@ def test_statics_are_restored_and_concurrent_exports_do_not_mix():
 
 def test_curves_export_as_edges():
     curve = primitives.arc((0, 0, 0), 3.0, (0, 0, 1), 0.0, 2.0)
-    model = Model(name="wire", curves=(curve,))
+    model = Model.single("wire", curves=(curve,))
     data = export_model(model, "step").data
     assert b"B_SPLINE_CURVE_WITH_KNOTS" in data and b"RATIONAL_B_SPLINE_CURVE" in data
     back = import_model(data, "step")
     document = model_to_json(back.model)
-    assert len(document["curves"]) == 1 and document["faces"] == []
-    np.testing.assert_allclose(document["curves"][0]["control_points"], curve.control_points, atol=1e-12)
+    part = document["parts"][0]
+    assert len(part["curves"]) == 1 and part["faces"] == []
+    np.testing.assert_allclose(part["curves"][0]["control_points"], curve.control_points, atol=1e-12)
 
 
 # -- IGES -------------------------------------------------------------------------------
@@ -337,14 +338,14 @@ def test_iges_faces_mode_writes_trimmed_spline_surfaces():
     assert 186 not in types and 314 in types  # no B-rep; the color is an entity 314
     # faces on their natural bounds need no trimming curves; wire geometry is B-spline curves (126)
     curve = primitives.arc((0, 0, 0), 2.0, (0, 0, 1), 0.0, 1.0)
-    mixed = _iges_entity_types(export_model(Model(name="p", faces=(patch(True),), curves=(curve,)), "iges").data)
+    mixed = _iges_entity_types(export_model(Model.single("p", faces=(patch(True),), curves=(curve,)), "iges").data)
     assert {128, 144, 126} <= mixed
     back = import_model(result.data, "iges")
     # loose faces are sewn on import: the torus is a solid again
     assert back.report["solids"] == 1
     assert back.report["volume"] == pytest.approx(TORUS_VOLUME, rel=1e-9)
     (surface,) = faces_back(back)
-    assert_same_nurbs(surface, model.faces[0], READER_RTOL)
+    assert_same_nurbs(surface, model.parts[0].faces[0], READER_RTOL)
 
 
 def test_iges_brep_mode_writes_solids():
@@ -379,12 +380,12 @@ def test_brep_round_trip():
     assert "BREP keeps no names or colors" in result.report["warnings"]
     back = import_model(result.data, "brep")
     (surface,) = faces_back(back)
-    assert_same_nurbs(surface, model.faces[0])  # BREP: no unit conversion, bit for bit
+    assert_same_nurbs(surface, model.parts[0].faces[0])  # BREP: no unit conversion, bit for bit
     assert back.report["volume"] == pytest.approx(TORUS_VOLUME, rel=1e-9)
 
 
 def test_json_round_trip_and_report():
-    model = Model(name="ring", faces=(primitives.torus(*TORUS),), color=(1.0, 0.5, 0.25))
+    model = Model.single("ring", faces=(primitives.torus(*TORUS),), color=(1.0, 0.5, 0.25))
     result = export_model(model, "json")
     assert result.media_type == "application/json"
     back = import_model(result.data, "json")
@@ -426,7 +427,7 @@ def _fresh_process_round_trip(queue):
     from service.exchange import import_model as load
     from service.model import Model as M
 
-    data = export(M(name="x", faces=(p.sphere(1.0),)), "step").data
+    data = export(M.single("x", faces=(p.sphere(1.0),)), "step").data
     queue.put(load(data, "step").report["volume"])
 
 
@@ -443,5 +444,5 @@ def test_works_in_a_fresh_spawned_process():
 
 def test_mesh_only_and_curve_models_report_counts():
     curve = primitives.circle((0, 0, 0), 2.0)
-    report = export_model(Model(name="wire", curves=(curve,)), "step").report
+    report = export_model(Model.single("wire", curves=(curve,)), "step").report
     assert report["curves"] == 1 and report["faces"] == 0 and report["volume"] is None and report["area"] is None

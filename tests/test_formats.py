@@ -34,7 +34,7 @@ FLOAT32 = 6.5 * 2.0**-24
 
 
 def torus_model() -> Model:
-    return Model(name="ring", faces=(primitives.torus(R, r),), color=(0.8, 0.3, 0.1))
+    return Model.single("ring", faces=(primitives.torus(R, r),), color=(0.8, 0.3, 0.1))
 
 
 def torus_distance(points: np.ndarray) -> np.ndarray:
@@ -198,7 +198,7 @@ def test_finer_tolerance_gives_more_triangles_and_smaller_error():
 def test_several_faces_are_oriented_outward_as_one_solid():
     from tests.test_bridge import cube_patches
 
-    model = Model(name="cube", faces=tuple(cube_patches(2.0, flip=(0, 2, 5))))
+    model = Model.single("cube", faces=tuple(cube_patches(2.0, flip=(0, 2, 5))))
     result = export_model(model, "stl")
     loaded = trimesh.load(io.BytesIO(result.data), file_type="stl")
     assert loaded.is_watertight and loaded.is_winding_consistent
@@ -264,7 +264,7 @@ def test_large_mesh_is_refused_as_a_faceted_brep(monkeypatch):
 
 
 def test_curves_only_model_has_no_mesh():
-    model = Model(name="wire", curves=(primitives.circle((0, 0, 0), 1.0),))
+    model = Model.single("wire", curves=(primitives.circle((0, 0, 0), 1.0),))
     with pytest.raises(ExchangeError) as info:
         export_model(model, "stl")
     assert info.value.field == "model"

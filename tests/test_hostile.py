@@ -28,12 +28,12 @@ END = b"ENDSEC;\nEND-ISO-10303-21;\n"
 
 @pytest.fixture(scope="module")
 def good_step() -> bytes:
-    return export_model(Model(name="ball", faces=(primitives.sphere(1.0),)), "step").data
+    return export_model(Model.single("ball", faces=(primitives.sphere(1.0),)), "step").data
 
 
 @pytest.fixture(scope="module")
 def good_iges() -> bytes:
-    return export_model(Model(name="ball", faces=(primitives.sphere(1.0),)), "iges").data
+    return export_model(Model.single("ball", faces=(primitives.sphere(1.0),)), "iges").data
 
 
 def refused(data: bytes, fmt: str) -> ExchangeError:
@@ -108,7 +108,7 @@ def test_step_that_crashes_opencascade_is_contained(good_step):
 
 
 def test_wrong_extension(good_step, good_iges):
-    stl = export_model(Model(name="ball", faces=(primitives.sphere(1.0),)), "stl").data
+    stl = export_model(Model.single("ball", faces=(primitives.sphere(1.0),)), "stl").data
     refused(stl, "step")
     refused(good_step, "stl")
     refused(good_step, "iges")
@@ -155,7 +155,7 @@ def test_obj_with_bad_indices():
 
 
 def test_glb_lies_about_its_buffers():
-    good = export_model(Model(name="ball", faces=(primitives.sphere(1.0),)), "glb").data
+    good = export_model(Model.single("ball", faces=(primitives.sphere(1.0),)), "glb").data
     refused(good[: len(good) // 2], "glb")
     length, = struct.unpack_from("<I", good, 12)
     bad_json = good[:20] + b"{" + b" " * (length - 1) + good[20 + length:]

@@ -111,8 +111,8 @@ def test_valid_glb_layouts_read_exactly():
     expected = POSITIONS.astype(np.float64) @ np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]])
     for interleaved in (False, True):
         model = import_model(glb(*triangles_document(interleaved)), "glb").model
-        assert model.mesh is not None
-        corners = np.asarray(model.mesh.vertices)[np.asarray(model.mesh.triangles)]
+        assert model.parts[0].mesh is not None
+        corners = np.asarray(model.parts[0].mesh.vertices)[np.asarray(model.parts[0].mesh.triangles)]
         np.testing.assert_array_equal(corners, expected[INDICES.reshape(-1, 3)])
 
 
@@ -186,8 +186,8 @@ def test_any_glb_layout_reads_only_the_upload(change):
     except ExchangeError as error:
         assert error.field == "file"
         return
-    assert model.mesh is not None
-    assert set(np.abs(np.asarray(model.mesh.vertices)).ravel().tolist()) <= float32_values(data)
+    assert model.parts[0].mesh is not None
+    assert set(np.abs(np.asarray(model.parts[0].mesh.vertices)).ravel().tolist()) <= float32_values(data)
 
 
 #: Forgeries run as jobs on the real server, with a word their error message must hold.
@@ -292,7 +292,7 @@ def test_3mf_zip_bomb_is_stopped_before_memory_grows(tmp_path, declared):
     from service.exchange import export_model
     from service.model import Model
 
-    warm_up = export_model(Model(name="ball", faces=(primitives.sphere(1.0),)), "3mf").data
+    warm_up = export_model(Model.single("ball", faces=(primitives.sphere(1.0),)), "3mf").data
     growth, message = peak_memory_growth(data, "3mf", warm_up, tmp_path)
     assert message.startswith("file: "), message
     # the liar is caught by zipfile's own check (it stops at the declared size; the CRC then differs)
@@ -331,7 +331,7 @@ def test_3mf_places_one_object_many_times_exactly():
                     '</components></object>',
                     '<item objectid="1"/><item objectid="1" transform="1 0 0 0 1 0 0 0 1 5 0 0"/>'
                     '<item objectid="2"/>')
-    mesh = import_model(package(xml), "3mf").model.mesh
+    mesh = import_model(package(xml), "3mf").model.parts[0].mesh
     assert mesh is not None
     corners = np.asarray(mesh.vertices)[np.asarray(mesh.triangles)]
     base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=float)
@@ -404,14 +404,14 @@ def test_ply_polygons_read_exactly():
     """A quad, and a quad with a triangle (the face-by-face path), in binary and ASCII: fans of the written corners."""
     quad = np.array([0, 1, 2, 3], "<i4").tobytes()
     triangle = np.array([0, 1, 3], "<i4").tobytes()
-    mesh = import_model(ply_binary(b"F\x04" + quad), "ply").model.mesh
+    mesh = import_model(ply_binary(b"F\x04" + quad), "ply").model.parts[0].mesh
     assert mesh is not None and len(mesh.triangles) == 2
-    mixed = import_model(ply_binary(b"F\x04" + quad + b"F\x03" + triangle), "ply").model.mesh
+    mixed = import_model(ply_binary(b"F\x04" + quad + b"F\x03" + triangle), "ply").model.parts[0].mesh
     assert mixed is not None and len(mixed.triangles) == 3
     ascii_ply = (b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
                  b"element face 1\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\n"
                  b"end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 2 0.5 0.5\n")
-    ascii_mesh = import_model(ascii_ply, "ply").model.mesh
+    ascii_mesh = import_model(ascii_ply, "ply").model.parts[0].mesh
     assert ascii_mesh is not None
     corners = np.asarray(ascii_mesh.vertices)[np.asarray(ascii_mesh.triangles)]
     np.testing.assert_array_equal(corners, np.array([[[0, 0, 0], [1, 0, 0], [1, 1, 0]],
@@ -467,7 +467,7 @@ def test_obj_reads_every_line_ending_and_relative_indices():
     text = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf -4 -3 -1\n"
     expected = np.array([[0, 1, 2], [0, 2, 3], [0, 1, 3]])
     for ending in (b"\n", b"\r\n", b"\r"):
-        mesh = import_model(text.replace(b"\n", ending), "obj").model.mesh
+        mesh = import_model(text.replace(b"\n", ending), "obj").model.parts[0].mesh
         assert mesh is not None
         corners = np.asarray(mesh.vertices)[np.asarray(mesh.triangles)]
         square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
@@ -501,7 +501,7 @@ def test_ascii_stl_read_in_pieces_is_exact(monkeypatch):
                      + " endloop\nendfacet\n" for c in corners.tolist())
     data = f"solid pieces\n{facets}endsolid pieces\n".encode()
     monkeypatch.setattr(stl, "ASCII_CHUNK", 100)
-    mesh = import_model(data, "stl").model.mesh
+    mesh = import_model(data, "stl").model.parts[0].mesh
     assert mesh is not None
     np.testing.assert_array_equal(np.asarray(mesh.vertices)[np.asarray(mesh.triangles)], corners)
 
@@ -549,11 +549,16 @@ def test_sanitized_names_are_printable_bounded_and_stable(text):
 
 
 def test_model_names_are_sanitized_wherever_a_model_is_made():
-    from service.model import MAX_NAME_LENGTH, Model
+    from service.model import MAX_NAME_LENGTH, Node, Part
 
-    assert Model(name="a\x00b\nc").name == "ab c"
-    assert Model(name="\x00").name == "model"
-    assert len(Model(name="y" * 10_000).name) == MAX_NAME_LENGTH
+    assert sphere_named("a\x00b\nc").name == "ab c"
+    assert sphere_named("\x00").name == "model"
+    assert len(sphere_named("y" * 10_000).name) == MAX_NAME_LENGTH
+    # the document's nodes, parts, products and layers go through the same rule
+    assert Node("n0", "a\x00b\nc", part="p0").name == "ab c" and Node("n0", "\x00", part="p0").name == "node"
+    part = Part("p0", "y" * 10_000, faces=sphere_named("x").parts[0].faces, layers=("l\x00\u202e1", "\x00"))
+    assert len(part.name) == MAX_NAME_LENGTH and part.layers == ("l1",)
+    assert Node("n1", "x", children=("n2",), product="p\x00\nq").product == "p q"
     from service.exchange import export_model
 
     document = json.loads(export_model(sphere_named("ball"), "json").data)
@@ -565,7 +570,7 @@ def sphere_named(name: str) -> Any:
     from geometry import primitives
     from service.model import Model
 
-    return Model(name=name, faces=(primitives.sphere(1.0),))
+    return Model.single(name, faces=(primitives.sphere(1.0),))
 
 
 @pytest.mark.parametrize("name", HOSTILE_NAMES.values(), ids=HOSTILE_NAMES.keys())

@@ -18,28 +18,30 @@ from service.occ import bridge
 
 
 def torus_model(**kwargs):
-    return Model(name="ring", faces=(primitives.torus(5.0, 1.5),), **kwargs)
+    return Model.single("ring", faces=(primitives.torus(5.0, 1.5),), **kwargs)
 
 
 def test_bare_surface_and_curve_dicts():
     surface = primitives.sphere(2.0)
     model = model_from_json(surface.to_dict())
-    assert model.name == "surface" and model.faces == (surface,) and model.curves == ()
+    assert model.name == "surface" and model.parts[0].faces == (surface,) and model.parts[0].curves == ()
     curve = primitives.circle((0, 0, 0), 1.0)
     model = model_from_json(curve.to_dict())
-    assert model.name == "curve" and model.curves == (curve,)
+    assert model.name == "curve" and model.parts[0].curves == (curve,)
 
 
 def test_model_json_round_trip():
-    model = Model(
-        name="parts",
+    model = Model.single(
+        "parts",
         faces=(primitives.torus(5.0, 1.5), primitives.sphere(1.0)),
         curves=(primitives.circle((0, 0, 0), 3.0),),
         color=(0.2, 0.4, 0.6),
         face_colors=((1.0, 0.0, 0.0), None),
     )
     document = model_to_json(model)
-    assert set(document) == {"type", "name", "faces", "curves", "color", "face_colors"}
+    # issue 13: the JSON is the versioned document (it was the flat model's keys)
+    assert set(document) == {"type", "version", "name", "unit", "root", "nodes", "parts"}
+    assert set(document["parts"][0]) == {"id", "name", "color", "face_colors", "layers", "faces", "curves"}
     text = json.dumps(document)  # plain JSON
     back = model_from_json(json.loads(text))
     assert back == model
@@ -50,8 +52,8 @@ def test_hex_colors():
     assert parse_color("#ff8000") == (1.0, 128 / 255, 0.0)
     model = model_from_json({"type": "model", "name": "x", "faces": [primitives.sphere(1.0).to_dict()],
                              "color": "#00FF00", "face_colors": ["#0000ff"]})
-    assert model.color == (0.0, 1.0, 0.0)
-    assert model.face_colors == ((0.0, 0.0, 1.0),)
+    assert model.parts[0].color == (0.0, 1.0, 0.0)
+    assert model.parts[0].face_colors == ((0.0, 0.0, 1.0),)
 
 
 @pytest.mark.parametrize(
@@ -100,47 +102,48 @@ def test_digest_is_content_addressed():
     assert model_digest(a) == model_digest(b)
     assert len(model_digest(a)) == 64 and int(model_digest(a), 16) >= 0
     assert model_digest(torus_model(color=(1.0, 0.0, 0.0))) != model_digest(a)
-    moved = Model(name="ring", faces=(primitives.torus(5.0, 1.5, center=(0.0, 0.0, 1e-9)),))
+    moved = Model.single("ring", faces=(primitives.torus(5.0, 1.5, center=(0.0, 0.0, 1e-9)),))
     assert model_digest(moved) != model_digest(a)
-    assert model_digest(Model(name="other", faces=a.faces)) != model_digest(a)
-    with_brep = Model(name="ring", brep=b"CASCADE Topology V1")
-    assert model_digest(with_brep) != model_digest(Model(name="ring", brep=b"CASCADE Topology V2"))
+    assert model_digest(Model.single("other", faces=a.parts[0].faces)) != model_digest(a)
+    with_brep = Model.single("ring", brep=b"CASCADE Topology V1")
+    assert model_digest(with_brep) != model_digest(Model.single("ring", brep=b"CASCADE Topology V2"))
 
 
 def test_mesh_model_json_round_trip():
     vertices = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]
     triangles = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
     model = model_from_json({"type": "model", "name": "tet", "mesh": {"vertices": vertices, "triangles": triangles}})
-    assert model.mesh is not None and np.isnan(model.mesh.tolerance)
+    assert model.parts[0].mesh is not None and np.isnan(model.parts[0].mesh.tolerance)
     document = model_to_json(model)
-    assert document["mesh"] == {"vertices": [[float(c) for c in v] for v in vertices], "triangles": triangles}
+    assert document["parts"][0]["mesh"] == {"vertices": [[float(c) for c in v] for v in vertices],
+                                            "triangles": triangles}
     again = model_from_json(document)
     assert model_digest(again) == model_digest(model)
 
 
 def test_imported_brep_becomes_one_nurbs_face_per_brep_face():
     shape = BRepPrimAPI_MakeCylinder(2.0, 5.0).Shape()
-    model = Model(name="cyl", brep=bridge.brep_to_bytes(shape))
+    model = Model.single("cyl", brep=bridge.brep_to_bytes(shape))
     document = model_to_json(model)
-    assert len(document["faces"]) == bridge.count(shape, TopAbs_FACE) == 3
-    faces = [BSplineSurface.from_dict(f) for f in document["faces"]]
+    assert len(document["parts"][0]["faces"]) == bridge.count(shape, TopAbs_FACE) == 3
+    faces = [BSplineSurface.from_dict(f) for f in document["parts"][0]["faces"]]
     # the side is an exact rational cylinder; the caps are untrimmed patches covering the discs
     side = max(faces, key=lambda s: s.area())
     assert side.area() == pytest.approx(2 * np.pi * 2.0 * 5.0, rel=1e-12)
     caps = [f for f in faces if f is not side]
     for cap in caps:
         assert cap.area() >= np.pi * 4.0 - 1e-9  # the square patch covers the disc
-    box = Model(name="box", brep=bridge.brep_to_bytes(BRepPrimAPI_MakeBox(1.0, 2.0, 3.0).Shape()))
-    areas = sorted(BSplineSurface.from_dict(f).area() for f in model_to_json(box)["faces"])
+    box = Model.single("box", brep=bridge.brep_to_bytes(BRepPrimAPI_MakeBox(1.0, 2.0, 3.0).Shape()))
+    areas = sorted(BSplineSurface.from_dict(f).area() for f in model_to_json(box)["parts"][0]["faces"])
     np.testing.assert_allclose(areas, [2, 2, 3, 3, 6, 6], rtol=1e-12)
 
 
 def test_model_rejects_bad_face_colors_directly():
     with pytest.raises(ModelError):
-        Model(name="x", faces=(primitives.sphere(1.0),), face_colors=((1.0, 0.0, 0.0), None))
+        Model.single("x", faces=(primitives.sphere(1.0),), face_colors=((1.0, 0.0, 0.0), None))
 
 
 def test_curve_json_keeps_wire_geometry():
     curve = geometry.interpolate(np.random.default_rng(1).uniform(-1, 1, (8, 3)), 3)
-    model = Model(name="wire", curves=(curve,))
+    model = Model.single("wire", curves=(curve,))
     assert model_from_json(model_to_json(model)) == model

@@ -62,14 +62,14 @@ def test_every_mesh_export_goes_through_the_budget() -> None:
     from service.exchange import ExportOptions, export_model, mesh_model
     from service.model import Model
 
-    model = Model(name="torus", faces=(primitives.torus(5.0, 1.5),))
+    model = Model.single("torus", faces=(primitives.torus(5.0, 1.5),))
     for mesher in ("knotwork", "occ"):
         with pytest.raises(TriangleBudgetExceeded):
             export_model(model, "stl", ExportOptions(tolerance=0.01, mesher=mesher), max_triangles=500)
     with pytest.raises(TriangleBudgetExceeded):
         mesh_model(model, ExportOptions(tolerance=1e-5))  # no budget given: the cap still holds
     mesh, _ = mesh_model(model, ExportOptions(tolerance=0.05), max_triangles=2_000_000)
-    assert 0 < mesh.triangles.shape[0] <= budget.estimate_triangles(model.faces[0], 0.05)
+    assert 0 < mesh.triangles.shape[0] <= budget.estimate_triangles(model.parts[0].faces[0], 0.05)
 
 
 def test_a_worker_reports_the_budgets_code() -> None:

@@ -10,8 +10,8 @@ from starlette.concurrency import run_in_threadpool
 
 from geometry import BSplineCurve, GeometryError
 from service.api.errors import APIError, field_error, join_field, limit_exceeded
-from service.api.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
-from service.budget import TriangleBudgetExceeded, check_kernel_faces, check_triangle_count
+from service.api.schemas.geometry import CurveSchema, DocumentSchema, ModelGeometrySchema, SurfaceSchema
+from service.budget import TriangleBudgetExceeded, check_kernel_faces, check_placed_faces, check_triangle_count
 from service.settings import Settings
 
 T = TypeVar("T")
@@ -101,6 +101,21 @@ def check_geometry_limits(schema: Any, prefix: str | None, settings: Settings) -
             check_geometry_limits(curve, join_field(prefix, f"curves[{i}]"), settings)
         total = sum(surface_count(f) for f in schema.faces) + sum(len(c.control_points) for c in schema.curves)
         check_count(prefix or "faces", "control points in all", total, settings.max_control_points)
+    elif isinstance(schema, DocumentSchema):
+        total = 0
+        for i, part in enumerate(schema.parts):
+            where = join_field(prefix, f"parts[{i}]")
+            for k, face in enumerate(part.faces):
+                check_geometry_limits(face, join_field(where, f"faces[{k}]"), settings)
+            for k, curve in enumerate(part.curves):
+                check_geometry_limits(curve, join_field(where, f"curves[{k}]"), settings)
+            total += sum(surface_count(f) for f in part.faces) + sum(len(c.control_points) for c in part.curves)
+            if part.mesh is not None:
+                check_count(join_field(where, "mesh.vertices") or "mesh.vertices", "mesh vertices",
+                            len(part.mesh.vertices), settings.max_control_points)
+                total += len(part.mesh.vertices)
+        check_count(join_field(prefix, "parts") or "parts", "control points and mesh vertices in all", total,
+                    settings.max_control_points)
 
 
 def model_from(data: dict[str, Any], prefix: str) -> Any:
@@ -128,6 +143,20 @@ def check_triangle_budget(surfaces: list[Any], tolerance: float, budget: int, fi
     """422 ``limit_exceeded`` before meshing when the estimate exceeds the budget (:mod:`service.budget`)."""
     try:
         check_kernel_faces(surfaces, tolerance, budget, field)
+    except TriangleBudgetExceeded as exc:
+        raise field_error(exc, None) from None
+
+
+def check_document_budget(model: Any, tolerance: float, relative: bool, budget: int) -> None:
+    """422 ``limit_exceeded`` before meshing when a document's placed kernel faces would exceed the budget.
+
+    Every instance counts (:func:`service.budget.check_placed_faces`); no OpenCascade is needed.
+    """
+    placed = [(i.part.faces, i.transform) for i in model.instances() if i.part.faces]
+    if not placed:
+        return
+    try:
+        check_placed_faces(placed, tolerance, relative, budget)
     except TriangleBudgetExceeded as exc:
         raise field_error(exc, None) from None
 

@@ -147,6 +147,7 @@ __all__ = [
     "format_info",
     "import_model",
     "mesh_model",
+    "mesh_parts",
     "normalize_options",
 ]
 
@@ -237,9 +238,9 @@ def mesh_model(  # type: ignore[no-untyped-def]
     options: ExportOptions = ExportOptions(),  # noqa: B008
     max_triangles: int | None = None,
 ):
-    """The triangle mesh the mesh exporters would write, and the facts of its B-rep source.
+    """The flat triangle mesh the mesh exporters write (every instance placed), and the facts of its B-rep source.
 
-    ``max_triangles`` is the triangle budget, as for :func:`export_model`.
+    ``max_triangles`` is the triangle budget, as for :func:`export_model` (it counts every instance).
 
     Returns
     -------
@@ -248,23 +249,48 @@ def mesh_model(  # type: ignore[no-untyped-def]
         ``face_index (m,)``, ``tolerance``, ``deviation`` (measured), ``mesher``.
     source : dict
         ``valid``, ``faces``, ``solids``, ``shells``, ``exact_volume``,
-        ``exact_area`` of the B-rep (empty for a mesh-only model).
+        ``exact_area`` of the B-rep, instances placed (empty for a mesh-only model).
 
     Imported B-reps are meshed in the sandbox, like every OpenCascade step on
     imported data.
+    """
+    from . import exporting
+
+    parts = mesh_parts(model, options, max_triangles)
+    return exporting.place_meshes(model, parts), parts.source
+
+
+def mesh_parts(  # type: ignore[no-untyped-def]
+    model: Model,
+    options: ExportOptions = ExportOptions(),  # noqa: B008
+    max_triangles: int | None = None,
+):
+    """The mesh of each part, made once however often the document places it (a scene's meshes).
+
+    Returns
+    -------
+    service.exchange.exporting.PartMeshes
+        ``meshes`` (part id -> :class:`service.mesh.MeshData` in the part's own coordinates),
+        ``face_counts``, ``source`` (as :func:`mesh_model`'s) and ``tolerance``; place them with
+        :meth:`service.model.Model.instances` (``service.mesh.placed_mesh``), or flatten them with
+        ``service.exchange.exporting.place_meshes``.
+
+    Imported B-reps (and ``mesher="occ"``) are meshed in the sandbox.
     """
     from service.occ.bridge import BridgeError
     from service.occ.sandbox import SandboxError, isolated
 
     from . import exporting
 
+    if not isinstance(model, Model):
+        raise ExchangeError(f"model must be a Model, got {type(model).__name__}", "model")
     if not isinstance(options, ExportOptions):
         raise ExchangeError(f"options must be ExportOptions, got {type(options).__name__}", "options")
     try:
-        if model.brep is not None or (options.mesher == "occ" and model.faces):
+        if exporting.in_sandbox(model, True, options):
             exporting.prepare_for_fork("stl")
-            return isolated(exporting.make_mesh, model, options, max_triangles, what="meshing")
-        return exporting.make_mesh(model, options, max_triangles)
+            return isolated(exporting.mesh_parts, model, options, max_triangles, what="meshing")
+        return exporting.mesh_parts(model, options, max_triangles)
     except BridgeError as exc:
         raise ExchangeError(exc.message, "model" if exc.field in (None, "file", "brep") else exc.field) from None
     except SandboxError as exc:

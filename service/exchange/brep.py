@@ -69,7 +69,8 @@ def read(data: bytes) -> dict[str, Any]:
 
 def write_file(built: BuiltShape, model: Model, options: ExportOptions) -> Written:
     """The shape's BREP text; a warning when the model had names or colors to lose."""
-    lost = model.color is not None or bool(model.face_colors)
+    lost = any(part.color is not None or part.face_colors for part in model.parts) or any(
+        node.color is not None for node in model.nodes)
     return Written(brep_to_bytes(built.shape), warnings=("BREP keeps no names or colors",) if lost else ())
 
 

@@ -1,34 +1,57 @@
 """The export pipeline behind :func:`service.exchange.export_model` and :func:`service.exchange.mesh_model`.
 
 One pipeline per kind of format (:mod:`service.exchange.registry`): a B-rep
-format writes the model sewn into a shape, a mesh format writes
-:func:`make_mesh`'s mesh, a model format writes the model itself. What the
+format writes the document's parts built and placed
+(:func:`service.occ.bridge.shape_from_model`), a mesh format writes
+:func:`make_mesh`'s mesh (each part meshed once by :func:`mesh_parts`, its
+instances placed by :func:`place_meshes`), a model format writes the model
+itself. What the
 format's own writer does is in its module; the report around it is made here.
 """
 
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from service.budget import absolute_tolerance, budget_of, check_kernel_faces, check_triangle_count
+from service.budget import budget_of, check_placed_faces, check_triangle_count
 from service.errors import ExchangeError
-from service.mesh import MeshData, from_kernel_mesh, mesh_summary
-from service.model import Model
-from service.occ.bridge import BridgeError, BuiltShape, shape_from_faces, shape_from_model
+from service.mesh import MeshData, concatenated, from_kernel_mesh, mesh_summary, placed_mesh
+from service.model import Model, scale_of
+from service.occ.bridge import (
+    BridgeError,
+    BuiltShape,
+    compound_of,
+    shape_from_faces,
+    shape_from_model,
+    shape_from_part,
+)
+from service.occ.bridge import placed as placed_shape
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
 from service.occ.sandbox import SandboxError, isolated
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
-from .reports import model_report, reoriented_faces
+from .reports import document_report, model_report, part_report, reoriented_faces
 
 if TYPE_CHECKING:
     from .formats import ExportOptions, FormatInfo
     from .registry import Handler
+
+
+def in_sandbox(model: Model, mesh_format: bool, options: ExportOptions) -> bool:
+    """True when exporting ``model`` runs OpenCascade on imported geometry, or BRepMesh: contained in the sandbox.
+
+    An imported B-rep part is always meshed and written by OpenCascade; BRepMesh has no triangle
+    budget of its own (``mesher="occ"`` on kernel faces).
+    """
+    if any(part.brep is not None for part in model.parts):
+        return True
+    return mesh_format and options.mesher == "occ" and any(part.faces for part in model.parts)
 
 
 def export(
@@ -44,8 +67,7 @@ def export(
         written = handler.write(model, options)
         return written.data, dict(written.report)
     try:
-        if model.brep is not None or (info.mesh and options.mesher == "occ" and model.faces):
-            # imported geometry, or BRepMesh (no triangle budget of its own): contained in the sandbox
+        if in_sandbox(model, info.mesh, options):
             prepare_for_fork(info.name)
             return isolated(
                 _write, model, info.name, options, max_triangles, what=f"the {info.name.upper()} export"
@@ -90,23 +112,33 @@ def _write(
     return _export_mesh(model, fmt, handler, options, max_triangles)
 
 
-def _build(model: Model) -> BuiltShape:
-    if model.brep is None and not model.faces and not model.curves and model.mesh is not None:
-        count = int(np.asarray(model.mesh.triangles).shape[0])
-        if count > limits.MAX_FACETED_TRIANGLES:
-            raise ExchangeError(
-                f"a mesh of {count} triangles is too large to write as a faceted B-rep "
-                f"(limit {limits.MAX_FACETED_TRIANGLES}); export it to a mesh format instead", "model")
-    return shape_from_model(model)
+def curve_count(model: Model) -> int:
+    """Wire curves the document places: each part's curves, once per instance."""
+    return sum(len(instance.part.curves) for instance in model.instances())
+
+
+def build_parts(model: Model) -> dict[str, BuiltShape]:
+    """Every part of ``model`` as an OpenCascade shape, by part id (each built once, however often placed).
+
+    A mesh part is written as a faceted B-rep (one planar face per triangle) up to
+    :data:`limits.MAX_FACETED_TRIANGLES` triangles in all.
+    """
+    facets = sum(int(np.asarray(p.mesh.triangles).shape[0]) for p in model.parts if p.mesh is not None)
+    if facets > limits.MAX_FACETED_TRIANGLES:
+        raise ExchangeError(
+            f"a mesh of {facets} triangles is too large to write as a faceted B-rep "
+            f"(limit {limits.MAX_FACETED_TRIANGLES}); export it to a mesh format instead", "model")
+    return {part.id: shape_from_part(part) for part in model.parts}
 
 
 def _export_brep(model: Model, handler: Handler, options: ExportOptions) -> tuple[bytes, dict[str, Any]]:
-    built = _build(model)
-    report = model_report(model, built)
-    report["curves"] = len(model.curves)
+    parts = build_parts(model)
+    built = shape_from_model(model, parts)
+    report = model_report(model, built, parts)
+    report["curves"] = curve_count(model)
     report["unit"] = "mm"
     warnings: list[str] = []
-    if model.brep is None and not model.faces and not model.curves:
+    if any(part.mesh is not None for part in model.parts):
         warnings.append("the mesh was written as a faceted B-rep: one planar face per triangle")
     assert handler.write is not None
     written = handler.write(built, model, options)
@@ -121,53 +153,156 @@ def _diagonal(box: dict[str, list[float]] | None) -> float:
     return float(np.linalg.norm(np.subtract(box["max"], box["min"])))
 
 
-def make_mesh(
-    model: Model, options: ExportOptions, max_triangles: int | None = None
-) -> tuple[MeshData, dict[str, Any]]:
-    """The mesh to write and the B-rep facts of its source (``valid``, ``faces``, exact properties).
+@dataclass(frozen=True)
+class PartMeshes:
+    """The mesh of each part of a document, made once however often the part is placed.
 
-    Runs in the calling process; :func:`service.exchange.mesh_model` is the
-    public entry, which runs this in the sandbox for imported B-reps. The
-    triangle budget (:mod:`service.budget`, ``max_triangles``; None: its cap)
-    is checked here, for every caller: kernel faces are estimated before any
-    meshing, BRepMesh's output is counted before the mesh is built, and the
-    kernel tessellation's result is counted before it is written.
+    Attributes
+    ----------
+    meshes : dict of str to MeshData
+        By part id, in the part's own coordinates; a part of curves only has none.
+    face_counts : dict of str to int
+        By part id: how many faces the part has (a mesh part: 1), to number placed faces.
+    source : dict
+        The B-rep facts of the document's source (``valid``, ``faces``, ``solids``, ``shells``,
+        ``exact_volume``, ``exact_area``), instances placed; empty when no part is a B-rep.
+    tolerance : float
+        The deviation promised in the document's coordinates (absolute, after ``relative`` scaling);
+        NaN when every part is an imported mesh.
+    """
+
+    meshes: dict[str, MeshData]
+    face_counts: dict[str, int]
+    source: dict[str, Any]
+    tolerance: float
+
+
+def _max_scales(model: Model) -> dict[str, float]:
+    """The largest scale each part is placed with: its mesh is made finer by that factor."""
+    scales: dict[str, float] = {}
+    for instance in model.instances():
+        scales[instance.part.id] = max(scales.get(instance.part.id, 0.0), scale_of(instance.transform))
+    return scales
+
+
+def kernel_faces_placed(model: Model) -> list[tuple[tuple[Any, ...], np.ndarray]]:
+    """``(faces, world transform)`` of every instance of a part with kernel faces (what the budget estimates)."""
+    return [(instance.part.faces, instance.transform) for instance in model.instances() if instance.part.faces]
+
+
+def _instance_counts(model: Model) -> dict[str, int]:
+    counts = dict.fromkeys((part.id for part in model.parts), 0)
+    for instance in model.instances():
+        counts[instance.part.id] += 1
+    return counts
+
+
+def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None = None) -> PartMeshes:
+    """Mesh each part of ``model`` once (see :class:`PartMeshes`); :func:`place_meshes` places them.
+
+    Runs in the calling process; :func:`service.exchange.mesh_model` is the public entry, which runs
+    this in the sandbox for imported B-reps. The triangle budget (:mod:`service.budget`,
+    ``max_triangles``; None: its cap) counts every placed instance and is checked here, for every
+    caller: kernel faces are estimated before any meshing, BRepMesh's output is counted before its
+    mesh is built, and each part's tessellation is counted before the next part is meshed. A part
+    placed with scale ``s`` is meshed within ``tolerance / s``, so every instance keeps the promise.
     """
     budget = budget_of(max_triangles)
+    scales = _max_scales(model)
+    # Before sewing and integrating: a refusal costs no OpenCascade work.
+    check_placed_faces(kernel_faces_placed(model), options.tolerance, options.relative, budget)
+    exact_parts = [part for part in model.parts if part.brep is not None or part.faces]
+    if not exact_parts and not any(part.mesh is not None for part in model.parts):
+        raise ExchangeError("a mesh format needs faces or a mesh; this model has only curves", "model")
+    built = {part.id: shape_from_part(part) for part in exact_parts}
     source: dict[str, Any] = {}
-    if model.brep is None and model.faces:
-        # Before sewing and integrating: a refusal costs no OpenCascade work.
-        check_kernel_faces(model.faces, absolute_tolerance(model.faces, options.tolerance, options.relative), budget)
-    if model.brep is not None or model.faces:
-        built = shape_from_model(model)
-        exact = model_report(model, built)
+    tolerance = options.tolerance
+    box: dict[str, list[float]] | None = None
+    if built:
+        reports = {part.id: part_report(part, built[part.id]) for part in exact_parts}
+        if model.is_single:
+            exact = reports[model.parts[0].id]
+        else:
+            shapes = [placed_shape(built[i.part.id], i.transform).shape
+                      for i in model.instances() if i.part.id in built]
+            exact = document_report(model, reports, bounding_box(compound_of(shapes)))
         source = {"valid": exact["valid"], "faces": exact["faces"], "solids": exact["solids"],
                   "shells": exact["shells"], "exact_volume": exact["volume"], "exact_area": exact["area"]}
-        tolerance = options.tolerance
+        box = exact["bbox"]
         if options.relative:
-            tolerance *= _diagonal(exact["bbox"] or bounding_box(built.shape))
+            tolerance *= _diagonal(box)
             if tolerance <= 0:
                 raise ExchangeError("the model has no extent to scale a relative tolerance by", "tolerance")
-        if model.brep is not None or options.mesher == "occ":
-            diagonal = _diagonal(exact["bbox"])
+        if any(part.brep is not None for part in exact_parts) or options.mesher == "occ":
+            diagonal = _diagonal(box)
             if tolerance < MIN_BREPMESH_RTOL * diagonal:
                 raise ExchangeError(
                     f"tolerance {tolerance:.3g} mm is below {MIN_BREPMESH_RTOL:g} of the model's size "
                     f"({diagonal:.3g} mm) for OpenCascade's BRepMesh; use a larger tolerance", "tolerance")
-            return mesh_shape(built.shape, tolerance, options.angular_tolerance, budget), source
-        from geometry.tessellate import tessellate_surfaces
+    counts = _instance_counts(model)
+    meshes: dict[str, MeshData] = {}
+    face_counts: dict[str, int] = {}
+    used = 0
+    for part in model.parts:
+        if part.mesh is not None:
+            imported = from_kernel_mesh(part.mesh, "imported")
+            mesh = MeshData(imported.vertices, imported.triangles, imported.normals, None, None, None, "imported")
+            face_counts[part.id] = 1
+        elif part.id in built:
+            part_tolerance = tolerance / scales[part.id]
+            remaining = max(0, budget - used) // counts[part.id]
+            if part.brep is not None or options.mesher == "occ":
+                mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
+            else:
+                from geometry.tessellate import tessellate_surfaces
 
-        try:
-            kernel_mesh = tessellate_surfaces(reoriented_faces(model, built), tolerance, options.angular_tolerance)
-        except ValueError as exc:
-            raise ExchangeError(f"tessellation failed: {getattr(exc, 'message', exc)}",
-                                getattr(exc, "field", None) or "tolerance") from None
-        check_triangle_count(int(kernel_mesh.triangles.shape[0]), budget)
-        return from_kernel_mesh(kernel_mesh, "knotwork"), source
-    if model.mesh is not None:
-        mesh = from_kernel_mesh(model.mesh, "imported")
-        return MeshData(mesh.vertices, mesh.triangles, mesh.normals, None, None, None, "imported"), source
-    raise ExchangeError("a mesh format needs faces or a mesh; this model has only curves", "model")
+                try:
+                    kernel_mesh = tessellate_surfaces(reoriented_faces(part, built[part.id]), part_tolerance,
+                                                      options.angular_tolerance)
+                except ValueError as exc:
+                    raise ExchangeError(f"tessellation failed: {getattr(exc, 'message', exc)}",
+                                        getattr(exc, "field", None) or "tolerance") from None
+                mesh = from_kernel_mesh(kernel_mesh, "knotwork")
+            face_counts[part.id] = len(built[part.id].faces)
+        else:
+            face_counts[part.id] = 0
+            continue
+        used += counts[part.id] * int(mesh.triangles.shape[0])
+        check_triangle_count(used, budget)
+        meshes[part.id] = mesh
+    return PartMeshes(meshes, face_counts, source, tolerance if built else float("nan"))
+
+
+def place_meshes(model: Model, parts: PartMeshes) -> MeshData:
+    """One flat mesh of the document: each instance's part mesh placed by its world transform.
+
+    Instances follow :meth:`service.model.Model.instances`; ``face_index`` numbers the placed faces
+    instance after instance (as the placed B-rep's faces are numbered). A one-part document where it
+    is gives its part's mesh itself.
+    """
+    if model.is_single:
+        only = parts.meshes.get(model.parts[0].id)
+        return only if only is not None else concatenated([])
+    placed_meshes: list[MeshData] = []
+    offset = 0
+    for instance in model.instances():
+        mesh = parts.meshes.get(instance.part.id)
+        if mesh is not None:
+            placed_meshes.append(placed_mesh(mesh, instance.transform, offset))
+        offset += parts.face_counts.get(instance.part.id, 0)
+    tolerance = None if not np.isfinite(parts.tolerance) else parts.tolerance
+    return concatenated(placed_meshes, tolerance)
+
+
+def make_mesh(
+    model: Model, options: ExportOptions, max_triangles: int | None = None
+) -> tuple[MeshData, dict[str, Any]]:
+    """The flat mesh to write and the B-rep facts of its source (``valid``, ``faces``, exact properties).
+
+    :func:`mesh_parts` then :func:`place_meshes`; runs in the calling process (see :func:`mesh_parts`).
+    """
+    parts = mesh_parts(model, options, max_triangles)
+    return place_meshes(model, parts), parts.source
 
 
 def _export_mesh(
@@ -187,8 +322,8 @@ def _export_mesh(
         report["deviation"] = None if not np.isfinite(shift) else mesh.deviation + shift
     if shift and np.isfinite(shift):
         warnings.append(f"the format rounds coordinates (by up to {shift:.3g} mm), included in the deviation")
-    if mesh.mesher == "occ" and model.brep is not None:
+    if "occ" in mesh.mesher.split("+") and any(part.brep is not None for part in model.parts):
         warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
-                  unit="mm", curves=len(model.curves), warnings=warnings)
+                  unit="mm", curves=curve_count(model), warnings=warnings)
     return written.data, report

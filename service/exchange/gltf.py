@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData, float32_rounding
-from service.model import Color, Model
+from service.model import Color, Model, common_color
 
 from .registry import Handler, Written
 
@@ -378,7 +378,7 @@ def _meshes(document: dict[str, Any], binary: bytes) -> tuple[NDArray[np.float64
 
 def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
     """:func:`write` with the model's name and colour; GLB stores float32 coordinates (rounding measured)."""
-    return Written(write(mesh, model.name, model.color), rounding=float32_rounding(mesh.vertices))
+    return Written(write(mesh, model.name, common_color(model)), rounding=float32_rounding(mesh.vertices))
 
 
 HANDLERS = {"glb": Handler("mesh", read=read, write=write_file)}

@@ -59,7 +59,7 @@ def iges_date(timestamp: str) -> str:
 def write(built: BuiltShape, model: Model, mode: str, unit: str, timestamp: str | None) -> bytes:
     """IGES text of ``built.shape`` in ``mode`` ("faces" or "brep") and ``unit``, with name and colors."""
     # IGES strings are bytes (Hollerith counts): the name goes in as its UTF-8 (see _xde.document_for).
-    document = _xde.document_for(built.shape, model.name, model.color, built.faces, model.face_colors, as_bytes=True)
+    document = _xde.document_for(built.shape, model.name, built.color, built.faces, built.face_colors, as_bytes=True)
     with configured(IGESCAFControl_Writer, {"write.iges.brep.mode": MODES[mode]},
                     {"write.iges.unit": UNIT_NAMES[unit]}) as writer:
         writer.SetNameMode(True)

@@ -14,7 +14,7 @@ import numpy as np
 
 from service.errors import ExchangeError
 from service.mesh import MeshData, mesh_summary, weld
-from service.model import Model, ModelError, make_mesh
+from service.model import UNITS, Model, ModelError, make_mesh
 from service.occ.bridge import BridgeError, brep_from_bytes, count
 from service.occ.properties import shape_report
 from service.occ.sandbox import SandboxError, isolated
@@ -59,12 +59,12 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
     try:
         if handler.kind == "brep":
             found = isolated(_read_cad, data, info.name, what=what, time_limit=read_time_limit(len(data)))
-            model = Model(name=name or found["name"] or "model", brep=found["brep"], color=found["color"],
-                          face_colors=tuple(found["face_colors"]))
+            unit = found["file_unit"] or ("mm" if info.name == "brep" else None)
+            model = Model.single(name or found["name"] or "model", brep=found["brep"], color=found["color"],
+                                 face_colors=tuple(found["face_colors"]), unit=unit if unit in UNITS else None)
             report = empty_report(info.name, model.name)
             report.update(found["report"])
-            report.update(unit=found["file_unit"] or ("mm" if info.name == "brep" else None),
-                          schema=found["schema"], curves=0)
+            report.update(unit=unit, schema=found["schema"], curves=0)
             return model, report
         vertices, triangles = isolated(_read_mesh, data, info.name, what=what, time_limit=read_time_limit(len(data)))
     except SandboxError as exc:
@@ -77,8 +77,9 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
         mesh = make_mesh(vertices, triangles)
     except ModelError as exc:
         raise ExchangeError(exc.message, "file") from None
-    model = Model(name=name or "model", mesh=mesh)
+    unit = "mm" if info.name in ("3mf", "glb") else None
+    model = Model.single(name or "model", mesh=mesh, unit=unit)
     report = empty_report(info.name, model.name)
     report.update(mesh_summary(MeshData(vertices, triangles, None, None, None, None, "imported")))
-    report.update(unit="mm" if info.name in ("3mf", "glb") else None, faces=0, solids=0, shells=0, curves=0)
+    report.update(unit=unit, faces=0, solids=0, shells=0, curves=0)
     return model, report

@@ -1,14 +1,16 @@
-"""The ``json`` format: a model as the kernel's NURBS JSON, imported B-reps converted to NURBS faces.
+"""The ``json`` format: a document as the kernel's NURBS JSON, imported B-reps converted to NURBS faces.
 
-Reading gives the model of :func:`service.model.model_from_json` and a report
-of the B-rep its faces sew into (OpenCascade); writing gives
+Reading gives the model of :func:`service.model.model_from_json` (a document,
+or a flat model, curve or surface as a one-part document) and a report of the
+B-rep its parts sew into, placed (OpenCascade); writing gives
 :func:`model_to_json`.
 
-:func:`model_to_json` is :func:`service.model.model_record` plus, for an
-imported B-rep, one NURBS face per B-rep face and its free edges as curves
-(:func:`service.occ.bridge.brep_geometry`). That conversion runs OpenCascade
-on imported geometry, so it runs in the sandbox (:mod:`service.occ.sandbox`),
-and OpenCascade is imported only then: a kernel model's JSON needs none.
+:func:`model_to_json` is :func:`service.model.model_record` plus, for each
+imported B-rep part, one NURBS face per B-rep face and its free edges as
+curves (:func:`service.occ.bridge.brep_geometry`). That conversion runs
+OpenCascade on imported geometry, so it runs in the sandbox
+(:mod:`service.occ.sandbox`), and OpenCascade is imported only then: a kernel
+document's JSON needs none.
 """
 
 from __future__ import annotations
@@ -29,31 +31,40 @@ if TYPE_CHECKING:
 
 
 def model_to_json(model: Model) -> dict[str, Any]:
-    """The model's JSON (see :mod:`service.model`), an imported B-rep's faces and free edges as NURBS.
+    """The document's JSON (see :mod:`service.model`), each imported B-rep part's faces and free edges as NURBS.
 
-    An imported B-rep becomes one NURBS face per B-rep face, in ``TopExp``
-    order: the face's underlying surface converted to NURBS
-    (``BRepBuilderAPI_NurbsConvert``, exact for analytic surfaces) and
-    restricted to the face's bounding box in parameter space. The trimming
-    curves (holes, non-rectangular outlines) are not represented, so these
-    faces are untrimmed patches that cover at least the B-rep face; curves
-    are the B-rep's free edges.
+    An imported B-rep part gets one NURBS face per B-rep face, in ``TopExp``
+    order (the order of its ``face_colors``): the face's underlying surface
+    converted to NURBS (``BRepBuilderAPI_NurbsConvert``, exact for analytic
+    surfaces) and restricted to the face's bounding box in parameter space.
+    The trimming curves (holes, non-rectangular outlines) are not represented,
+    so these faces are untrimmed patches that cover at least the B-rep face;
+    curves are the B-rep's free edges. All B-rep parts are converted in one
+    sandboxed child.
     """
-    out = model_record(model)
-    if model.brep is not None:
-        from service.occ.bridge import brep_geometry
+    out = model_record(model, "omit")
+    breps = [(i, part.brep) for i, part in enumerate(model.parts) if part.brep is not None]
+    if breps:
         from service.occ.sandbox import isolated
 
-        brep_faces, brep_curves = isolated(brep_geometry, model.brep, what="the NURBS conversion")
-        out["faces"] += brep_faces
-        out["curves"] += brep_curves
+        converted = isolated(_brep_parts_geometry, [brep for _, brep in breps], what="the NURBS conversion")
+        for (i, _), (faces, curves) in zip(breps, converted):
+            out["parts"][i]["faces"] = faces
+            out["parts"][i]["curves"] = curves
     return out
+
+
+def _brep_parts_geometry(breps: list[bytes]) -> list[tuple[list[dict[str, Any]], list[dict[str, Any]]]]:
+    """In the sandbox: :func:`service.occ.bridge.brep_geometry` of each BREP text."""
+    from service.occ.bridge import brep_geometry
+
+    return [brep_geometry(brep) for brep in breps]
 
 
 def read_file(data: bytes, name: str | None = None) -> tuple[Model, dict[str, Any]]:
     """A model from kernel JSON (:func:`service.model.model_from_json`) and its report.
 
-    Errors name the field inside the file: ``"file.faces[2].knots_u[3]"``.
+    Errors name the field inside the file: ``"file.parts[0].faces[2].knots_u[3]"``.
     """
     try:
         parsed = json.loads(data)
@@ -66,32 +77,34 @@ def read_file(data: bytes, name: str | None = None) -> tuple[Model, dict[str, An
     except ModelError as exc:
         raise ExchangeError(exc.message, "file" if exc.field is None else f"file.{exc.field}") from None
     if name is not None:
-        model = Model(name=name, faces=model.faces, curves=model.curves, color=model.color,
-                      face_colors=model.face_colors, mesh=model.mesh)
+        model = model.renamed(name)
     return model, kernel_report(model)
 
 
 def kernel_report(model: Model) -> dict[str, Any]:
-    """Report of a kernel-JSON model: the sewn B-rep's facts (valid, volume, area, box, counts)."""
+    """Report of a kernel-JSON document: the sewn B-rep's facts (valid, volume, area, box, counts), placed."""
     from service.occ.bridge import BridgeError, shape_from_model
 
+    from .exporting import PartMeshes, curve_count, place_meshes
     from .reports import empty_report, model_report
 
     report = empty_report("json", model.name)
-    report.update(curves=len(model.curves), unit="mm")
-    if model.faces or model.curves:
-        try:
-            report.update(model_report(model, shape_from_model(model)))
-        except BridgeError as exc:
-            raise ExchangeError(exc.message, "file") from None
-    elif model.mesh is not None:
-        report.update(mesh_summary(MeshData(np.asarray(model.mesh.vertices), np.asarray(model.mesh.triangles),
-                                            None, None, None, None, "imported")))
+    report.update(curves=curve_count(model), unit="mm")
+    if all(part.mesh is not None for part in model.parts):
+        meshes = {part.id: MeshData(np.asarray(part.mesh.vertices), np.asarray(part.mesh.triangles), None, None,
+                                    None, None, "imported") for part in model.parts if part.mesh is not None}
+        flat = place_meshes(model, PartMeshes(meshes, dict.fromkeys(meshes, 1), {}, float("nan")))
+        report.update(mesh_summary(flat))
+        return report
+    try:
+        report.update(model_report(model, shape_from_model(model)))
+    except BridgeError as exc:
+        raise ExchangeError(exc.message, "file") from None
     return report
 
 
 def write_file(model: Model, options: ExportOptions) -> Written:
-    """The model's JSON (:func:`model_to_json`), compact; the report counts its faces and curves."""
+    """The document's JSON (:func:`model_to_json`), compact; the report counts its faces and curves (placed)."""
     from service.occ.sandbox import SandboxError
 
     try:
@@ -101,7 +114,9 @@ def write_file(model: Model, options: ExportOptions) -> Written:
     except SandboxError as exc:
         raise ExchangeError(f"the imported B-rep could not be converted to NURBS: {exc.message}", "model") from None
     data = json.dumps(document, separators=(",", ":"), allow_nan=False).encode("utf-8")
-    return Written(data, {"faces": len(document["faces"]), "curves": len(document["curves"]), "unit": "mm"})
+    per_part = {p["id"]: (len(p["faces"]), len(p["curves"])) for p in document["parts"]}
+    placed = [per_part[instance.part.id] for instance in model.instances()]
+    return Written(data, {"faces": sum(f for f, _ in placed), "curves": sum(c for _, c in placed), "unit": "mm"})
 
 
 HANDLERS = {"json": Handler("model", read=read_file, write=write_file)}

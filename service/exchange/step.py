@@ -81,12 +81,12 @@ def file_schema(data: bytes) -> str | None:
 
 
 def write(built: BuiltShape, model: Model, schema: str, unit: str, timestamp: str | None) -> bytes:
-    """STEP text of ``built.shape`` as one part named ``model.name`` with the model's colors.
+    """STEP text of ``built.shape`` as one part named ``model.name`` with the built shape's colors.
 
     Parameters
     ----------
     built : BuiltShape
-        The shape and, for ``model.face_colors``, its faces in model order.
+        The shape, its colour and, for its ``face_colors``, its faces in that order.
     schema : {"AP203", "AP214", "AP242"}
     unit : {"mm", "cm", "m", "inch"}
         Length unit of the file; coordinates are converted from millimetres.
@@ -97,7 +97,7 @@ def write(built: BuiltShape, model: Model, schema: str, unit: str, timestamp: st
     # "\X2\00E9\X0\" would read back as "é"): a name's backslashes go in as a stand-in and come out
     # doubled (see ascii_strings).
     name = model.name.replace("\\", BACKSLASH_STAND_IN)
-    document = _xde.document_for(built.shape, name, model.color, built.faces, model.face_colors)
+    document = _xde.document_for(built.shape, name, built.color, built.faces, built.face_colors)
     with configured(STEPCAFControl_Writer, {"write.step.schema": SCHEMA_CODES[schema]},
                     {"write.step.unit": UNIT_NAMES[unit]}) as writer:
         writer.ChangeWriter().Model(True)

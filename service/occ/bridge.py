@@ -14,7 +14,8 @@ accepts end multiplicities below ``degree + 1`` on non-periodic splines).
 Topology: :func:`edge_from_curve`, :func:`face_from_surface` (the untrimmed
 patch on its natural bounds; degenerate boundaries, such as a sphere's poles,
 become degenerate edges), :func:`shape_from_faces` (sewing, then every closed
-shell becomes a solid oriented outward), :func:`shape_from_model`,
+shell becomes a solid oriented outward), :func:`shape_from_part`, :func:`shape_from_model` (a
+document's instances placed: :func:`placed`),
 :func:`faceted_shape` (a mesh as planar triangles), and the way back,
 :func:`faces_from_shape` / :func:`curves_from_shape` (any analytic or spline
 face or edge to kernel NURBS through ``BRepBuilderAPI_NurbsConvert`` and
@@ -24,8 +25,8 @@ face or edge to kernel NURBS through ``BRepBuilderAPI_NurbsConvert`` and
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -44,7 +45,7 @@ from OCP.BRepClass3d import BRepClass3d_SolidClassifier
 from OCP.BRepTools import BRepTools
 from OCP.Geom import Geom_BSplineCurve, Geom_BSplineSurface, Geom_Curve, Geom_Surface, Geom_TrimmedCurve
 from OCP.GeomConvert import GeomConvert
-from OCP.gp import gp_Pnt
+from OCP.gp import gp_Pnt, gp_Trsf
 from OCP.Precision import Precision
 from OCP.ShapeFix import ShapeFix_Solid
 from OCP.Standard import Standard_Failure
@@ -63,7 +64,7 @@ from .tolerances import DEGENERATE_TOLERANCE, SEWING_MIN, SEWING_RTOL
 if TYPE_CHECKING:
     from geometry.surface import BSplineSurface
     from geometry.tessellate import Mesh
-    from service.model import Model
+    from service.model import Model, Part
 
 FloatArray = NDArray[np.float64]
 
@@ -336,12 +337,18 @@ class BuiltShape:
         ``faces[i]`` is the face of the result that came from input face ``i``.
     solids, shells : int
         How many closed solids and open shells (or free faces) the faces formed.
+    color : (r, g, b) or None
+        A built document's colour for the whole shape (:func:`shape_from_model`).
+    face_colors : tuple of (r, g, b) or None
+        Empty, or the colour each of ``faces`` shows (:func:`shape_from_model`).
     """
 
     shape: TopoDS_Shape
     faces: tuple[TopoDS_Face, ...]
     solids: int
     shells: int
+    color: tuple[float, float, float] | None = None
+    face_colors: tuple[tuple[float, float, float] | None, ...] = ()
 
 
 def sewing_tolerance(points: FloatArray) -> float:
@@ -437,34 +444,120 @@ def _find_same(shape: TopoDS_Shape, face: TopoDS_Face) -> TopoDS_Face:
     return face
 
 
-def shape_from_model(model: Model) -> BuiltShape:
-    """The model as one OpenCascade shape.
+def shape_from_part(part: Part) -> BuiltShape:
+    """One part as one OpenCascade shape, in the part's own coordinates.
 
     An imported B-rep is read back from its BREP text; kernel faces are sewn
-    (:func:`shape_from_faces`) and kernel curves added as edges; a mesh-only
-    model becomes a faceted shape (:func:`faceted_shape`).
+    (:func:`shape_from_faces`) and kernel curves added as edges; a mesh part
+    becomes a faceted shape (:func:`faceted_shape`).
     """
     builder = BRep_Builder()
-    if model.brep is not None:
-        shape = brep_from_bytes(model.brep)
+    if part.brep is not None:
+        shape = brep_from_bytes(part.brep)
         return BuiltShape(shape, tuple(iter_faces(shape)), count(shape, TopAbs_SOLID), 0)
-    if not model.faces and not model.curves:
-        if model.mesh is not None:
-            shape = faceted_shape(model.mesh)
+    if not part.faces and not part.curves:
+        if part.mesh is not None:
+            shape = faceted_shape(part.mesh)
             return BuiltShape(shape, tuple(iter_faces(shape)), count(shape, TopAbs_SOLID), 0)
-        raise BridgeError("the model has no faces, curves or mesh", "faces")
-    built = shape_from_faces(model.faces) if model.faces else None
-    if not model.curves and built is not None:
+        raise BridgeError("the part has no faces, curves or mesh", "faces")
+    built = shape_from_faces(part.faces) if part.faces else None
+    if not part.curves and built is not None:
         return built
     compound = TopoDS_Compound()
     builder.MakeCompound(compound)
     if built is not None:
         builder.Add(compound, built.shape)
-    for curve in model.curves:
+    for curve in part.curves:
         builder.Add(compound, edge_from_curve(curve))
     if built is None:
         return BuiltShape(compound, (), 0, 0)
     return BuiltShape(compound, built.faces, built.solids, built.shells)
+
+
+def trsf_of(matrix: FloatArray) -> gp_Trsf:
+    """The ``gp_Trsf`` of a placement (4, 4): rigid or uniformly scaled (:func:`service.model.similarity`)."""
+    from service.model import similarity
+
+    scale, rotation, translation = similarity(matrix)
+    trsf = gp_Trsf()
+    r, t = rotation, translation
+    trsf.SetValues(float(r[0, 0]), float(r[0, 1]), float(r[0, 2]), float(t[0]),
+                   float(r[1, 0]), float(r[1, 1]), float(r[1, 2]), float(t[1]),
+                   float(r[2, 0]), float(r[2, 1]), float(r[2, 2]), float(t[2]))
+    if scale != 1.0:
+        trsf.SetScaleFactor(scale)
+    return trsf
+
+
+def placed(built: BuiltShape, matrix: FloatArray) -> BuiltShape:
+    """``built`` placed by ``matrix`` (4, 4): its faces follow.
+
+    A rigid placement locates the shape (``TopoDS_Shape.Moved``: the geometry
+    is shared, as an assembly instance shares its part's); a scaled one
+    transforms a copy (``BRepBuilderAPI_Transform``), since OpenCascade's
+    checks refuse scaled locations.
+    """
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Transform
+    from OCP.TopLoc import TopLoc_Location
+
+    from service.model import IDENTITY
+
+    if matrix is IDENTITY:
+        return built
+    trsf = trsf_of(matrix)
+    if trsf.ScaleFactor() == 1.0:
+        location = TopLoc_Location(trsf)
+        return BuiltShape(built.shape.Moved(location), tuple(TopoDS.Face_s(f.Moved(location)) for f in built.faces),
+                          built.solids, built.shells)
+    maker = BRepBuilderAPI_Transform(built.shape, trsf, True)
+    faces = tuple(TopoDS.Face_s(maker.ModifiedShape(f)) for f in built.faces)
+    return BuiltShape(maker.Shape(), faces, built.solids, built.shells)
+
+
+def compound_of(shapes: Sequence[TopoDS_Shape]) -> TopoDS_Shape:
+    """The one shape of ``shapes``, or a compound of them."""
+    if len(shapes) == 1:
+        return shapes[0]
+    builder = BRep_Builder()
+    compound = TopoDS_Compound()
+    builder.MakeCompound(compound)
+    for shape in shapes:
+        builder.Add(compound, shape)
+    return compound
+
+
+def shape_from_model(model: Model, parts: Mapping[str, BuiltShape] | None = None) -> BuiltShape:
+    """The document as one OpenCascade shape: every instance of every part, placed (a flat compound).
+
+    Each part is built once (:func:`shape_from_part`; or taken from ``parts``,
+    by part id) and placed per instance (:func:`placed`); ``faces`` are the
+    placed faces, instance after instance (:meth:`service.model.Model.instances`
+    order). A one-part document where it is gives its part's shape itself, with the part's colour and
+    face colours; otherwise ``face_colors`` holds the colour each placed face shows (its part's face
+    colour, else its instance's effective colour: :meth:`service.model.Model.instances`).
+    """
+    built = dict(parts or {})
+    if model.is_single:
+        part = model.parts[0]
+        one = built[part.id] if part.id in built else shape_from_part(part)
+        return replace(one, color=part.color, face_colors=part.face_colors)
+    for part in model.parts:
+        if part.id not in built:
+            built[part.id] = shape_from_part(part)
+    shapes: list[TopoDS_Shape] = []
+    faces: list[TopoDS_Face] = []
+    colors: list[tuple[float, float, float] | None] = []
+    solids = shells = 0
+    for instance in model.instances():
+        one = placed(built[instance.part.id], instance.transform)
+        shapes.append(one.shape)
+        faces.extend(one.faces)
+        own = instance.part.face_colors
+        colors.extend((own[i] if i < len(own) else None) or instance.color for i in range(len(one.faces)))
+        solids += one.solids
+        shells += one.shells
+    return BuiltShape(compound_of(shapes), tuple(faces), solids, shells, None,
+                      tuple(colors) if any(c is not None for c in colors) else ())
 
 
 def faceted_shape(mesh: Mesh) -> TopoDS_Shape:

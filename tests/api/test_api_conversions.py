@@ -64,7 +64,7 @@ def test_step_to_stl(client, corpus) -> None:
     assert scene.volume == pytest.approx(1000.0, rel=1e-5)
     # The kernel JSON of an imported B-rep: one NURBS face per face.
     geometry = client.get(f"/v1/models/{result['model_id']}/geometry").json()
-    assert len(geometry["faces"]) == 6
+    assert len(geometry["parts"][0]["faces"]) == 6
     mesh_json = client.get(f"/v1/models/{result['model_id']}/mesh?tolerance=0.1").json()
     assert mesh_json["triangle_count"] >= 12
 

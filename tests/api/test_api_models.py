@@ -79,14 +79,14 @@ def test_model_geometry_round_trips(client, torus_model) -> None:
     response = client.get(torus_model["links"]["geometry"])
     assert response.status_code == 200 and response.headers["content-type"].startswith("application/json")
     body = response.json()
-    assert body["type"] == "model" and body["name"] == "torus" and len(body["faces"]) == 1
-    np.testing.assert_allclose(body["color"], [0x33 / 255, 0x66 / 255, 0xCC / 255])
+    assert body["type"] == "document" and body["name"] == "torus" and len(body["parts"][0]["faces"]) == 1
+    np.testing.assert_allclose(body["parts"][0]["color"], [0x33 / 255, 0x66 / 255, 0xCC / 255])
     # The geometry posted again is the same model.
     assert client.post("/v1/models", json={"geometry": body}).json()["id"] == torus_model["id"]
 
 
 def test_create_model_from_faces_and_curves(client, torus_model) -> None:
-    surface = client.get(torus_model["links"]["geometry"]).json()["faces"][0]
+    surface = client.get(torus_model["links"]["geometry"]).json()["parts"][0]["faces"][0]
     curve = client.post("/v1/curves/circle", json={"center": [0, 0, 3], "radius": 1}).json()["curve"]
     response = client.post("/v1/models", json={"faces": [surface], "curves": [curve], "name": "both"})
     assert response.status_code == 201, response.text

@@ -378,10 +378,10 @@ def test_revolve_shows_the_surface_and_downloads_read_back(page: Any, tmp_path: 
         download.value.save_as(path)
         files[fmt] = path.read_bytes()
     step = import_model(files["step"], "step")
-    assert step.model.brep is not None or step.model.faces, "the STEP file has no faces"
+    assert step.model.parts[0].brep is not None or step.model.parts[0].faces, "the STEP file has no faces"
     assert files["step"].startswith(b"ISO-10303-21;")
     iges = import_model(files["iges"], "iges")
-    assert iges.model.brep is not None or iges.model.faces
+    assert iges.model.parts[0].brep is not None or iges.model.parts[0].faces
     import trimesh
 
     mesh = trimesh.load(io.BytesIO(files["stl"]), file_type="stl")

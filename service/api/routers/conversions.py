@@ -40,7 +40,7 @@ from service.api.errors import (
     field_error,
     loc_to_field,
 )
-from service.api.inputs import check_triangle_budget
+from service.api.inputs import check_document_budget
 from service.api.schemas.common import error_responses
 from service.api.schemas.models import (
     ExportFormat,
@@ -50,7 +50,6 @@ from service.api.schemas.models import (
     JobList,
     JobResponse,
 )
-from service.budget import absolute_tolerance
 from service.exchange import FORMATS, ExchangeError, format_from_filename, normalize_options
 from service.execution.contract import EXECUTION_ERRORS, Job, JobStatus
 from service.model import sanitize_name
@@ -248,10 +247,7 @@ def _check_upload_budget(path: Path, options: dict[str, Any], budget: int) -> No
             model = model_from_json(orjson.loads(path.read_bytes()))
     except (ValueError, RecursionError):  # not JSON, not a model (ModelError, GeometryError): the job says why
         return
-    if model.faces:
-        tolerance = float(options.get("tolerance", 0.01))
-        tolerance = absolute_tolerance(model.faces, tolerance, bool(options.get("relative")))
-        check_triangle_budget(list(model.faces), tolerance, budget)
+    check_document_budget(model, float(options.get("tolerance", 0.01)), bool(options.get("relative")), budget)
 
 
 def job_view(job: Job) -> dict[str, Any]:

@@ -23,10 +23,9 @@ from geometry import GeometryError
 from service import repository
 from service.api.deps import RequestIdDep, Services, ServicesDep
 from service.api.errors import APIError, StrictJSONRoute, field_error
-from service.api.inputs import check_mesh_size, check_triangle_budget
+from service.api.inputs import check_document_budget, check_mesh_size, check_triangle_budget
 from service.api.schemas.common import error_responses
 from service.api.schemas.models import ExportFormat, ExportQuery, MeshQuery
-from service.budget import absolute_tolerance
 from service.exchange import FORMATS, ExchangeError, normalize_options
 from service.mesh import mesh_json
 from service.storage import get_json, put_json
@@ -96,11 +95,8 @@ def _check_export_budget(services: Services, model_id: str, normalized: dict[str
     imported B-reps, whose size is not known here.
     """
     model = repository.load_model(services.storage, model_id)
-    if not model.faces:
-        return
-    tolerance = float(normalized.get("tolerance", 0.01))
-    tolerance = absolute_tolerance(model.faces, tolerance, bool(normalized.get("relative")))
-    check_triangle_budget(list(model.faces), tolerance, services.settings.max_triangles)
+    check_document_budget(model, float(normalized.get("tolerance", 0.01)), bool(normalized.get("relative")),
+                          services.settings.max_triangles)
 
 
 def _file(services: Services, key: str, media_type: str, filename: str | None, hit: bool) -> Response:
@@ -146,7 +142,10 @@ async def export_model(
 
 
 def _kernel_mesh(services: Services, model_id: str, tolerance: float, angular_tolerance: float) -> str:
-    """Tessellate a kernel model's faces here (pure numba) and store the mesh JSON; returns its key."""
+    """Tessellate a one-part kernel model's faces here (pure numba) and store the mesh JSON; returns its key.
+
+    A document of several instances is meshed by the ``mesh`` task (each part once, then placed).
+    """
     from geometry.tessellate import tessellate_surfaces
 
     storage = services.storage
@@ -155,12 +154,13 @@ def _kernel_mesh(services: Services, model_id: str, tolerance: float, angular_to
         services.counters.increment("mesh_cache_hits")
         return key
     model = repository.load_model(storage, model_id)
-    if not model.faces:
+    faces = list(model.parts[0].faces)
+    if not faces:
         raise APIError(422, "invalid_geometry", "the model has no faces to mesh (only curves)", "model_id")
     budget = services.settings.max_triangles
-    check_triangle_budget(list(model.faces), tolerance, budget)
+    check_triangle_budget(faces, tolerance, budget)
     try:
-        mesh = tessellate_surfaces(list(model.faces), tolerance, angular_tolerance)
+        mesh = tessellate_surfaces(faces, tolerance, angular_tolerance)
     except GeometryError as exc:
         raise field_error(exc, None) from None
     check_mesh_size(mesh, budget)
@@ -198,7 +198,7 @@ async def mesh_model(
         normalized = normalized_options(query.format, options)
         info, hit = await cached_export(services, model_id, query.format, normalized, request_id, meta["kind"])
         return _file(services, info["key"], info["media_type"], _filename(meta["name"], info["extension"]), hit)
-    if meta["kind"] == "geometry":
+    if meta["kind"] == "geometry" and meta.get("single", True):
         key = await run_in_threadpool(_kernel_mesh, services, model_id, query.tolerance, query.angular_tolerance)
     else:
         result = await services.run_task(

@@ -55,7 +55,7 @@ def tessellate(body: TessellateRequest, settings: SettingsDep) -> JSON:
         faces = [surface_from(body.geometry, "geometry", settings)]
     else:
         assert isinstance(body.geometry, ModelGeometrySchema)
-        faces = list(model_from(body.geometry.model_dump(), "geometry").faces)
+        faces = list(model_from(body.geometry.model_dump(), "geometry").parts[0].faces)
         if not faces:
             raise APIError(422, "invalid_geometry", "geometry: the model has no faces to tessellate", "geometry.faces")
     check_triangle_budget(faces, body.tolerance, settings.max_triangles)

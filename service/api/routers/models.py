@@ -13,8 +13,9 @@ from service.api.deps import RequestIdDep, ServicesDep
 from service.api.errors import JSON, APIError, StrictJSONRoute
 from service.api.inputs import check_geometry_limits, curve_from, model_from, surface_from
 from service.api.schemas.common import error_responses
-from service.api.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
+from service.api.schemas.geometry import CurveSchema, DocumentSchema, ModelGeometrySchema, SurfaceSchema
 from service.api.schemas.models import MODEL_ID, CreateModelRequest, ModelResponse
+from service.model import IDENTITY, transform_points
 from service.storage import NotFound, Storage
 
 router = APIRouter(
@@ -51,14 +52,18 @@ def require_meta(storage: Storage, model_id: str) -> dict[str, Any]:
 
 
 def _control_box(model: Any) -> dict[str, Any]:
-    """Counts and the box around all control points (the geometry lies inside it: convex hull property)."""
-    nets = [np.asarray(f.control_points).reshape(-1, f.dim) for f in model.faces]
-    nets += [np.asarray(c.control_points) for c in model.curves]
-    report: dict[str, Any] = {
-        "faces": len(model.faces),
-        "curves": len(model.curves),
-        "control_points": int(sum(n.shape[0] for n in nets)),
-    }
+    """Counts and the box around all control points, instances placed (the geometry lies inside: convex hull)."""
+    nets = []
+    faces = curves = 0
+    for instance in model.instances():
+        placed = [np.asarray(f.control_points).reshape(-1, f.dim) for f in instance.part.faces]
+        placed += [np.asarray(c.control_points) for c in instance.part.curves]
+        if instance.transform is not IDENTITY:
+            placed = [transform_points(instance.transform, n) if n.shape[1] == 3 else n for n in placed]
+        nets += placed
+        faces += len(instance.part.faces)
+        curves += len(instance.part.curves)
+    report: dict[str, Any] = {"faces": faces, "curves": curves, "control_points": int(sum(n.shape[0] for n in nets))}
     if nets and len({n.shape[1] for n in nets}) == 1:
         stacked = np.vstack(nets)
         report["control_box"] = [stacked.min(axis=0).tolist(), stacked.max(axis=0).tolist()]
@@ -73,6 +78,14 @@ def _model_body(body: CreateModelRequest, services: ServicesDep) -> tuple[dict[s
             raise APIError(422, "validation_error", "send either geometry or faces/curves, not both", "geometry")
         geometry = body.geometry
         check_geometry_limits(geometry, "geometry", settings)
+        if isinstance(geometry, DocumentSchema):
+            if color is not None:
+                raise APIError(422, "validation_error", "color is for a flat model: a document's parts and nodes "
+                               "carry their own colours", "color")
+            data = geometry.model_dump()
+            if body.name is not None:
+                data["name"] = body.name
+            return data, "geometry"
         if isinstance(geometry, ModelGeometrySchema):
             data = geometry.model_dump()
             if body.name is not None:
@@ -134,16 +147,16 @@ def get_model(model_id: ModelId, services: ServicesDep) -> JSON:
     summary="A model's kernel JSON",
     responses={
         200: {
-            "content": {"application/json": {"schema": {"type": "object"}}},
-            "description": 'The model as {"type": "model", "name", "faces", "curves", "color", '
-            '"face_colors"}; an imported B-rep becomes one NURBS face per face.',
+            "content": {"application/json": {"schema": {"$ref": "#/components/schemas/DocumentSchema"}}},
+            "description": "The model as its document JSON (nodes and parts, version 1); an imported B-rep part "
+            "becomes one NURBS face per face.",
         },
         **error_responses(502, 503, 504),
     },
 )
 async def get_model_geometry(model_id: ModelId, services: ServicesDep, request_id: RequestIdDep) -> Response:
     meta = require_meta(services.storage, model_id)
-    if meta["kind"] == "geometry":
+    if meta["kind"] != "brep":  # the stored record is the document JSON itself: no B-rep to convert
         key = repository.record_key(model_id)
     else:
         key = (await services.run_task("model_geometry", {"model_id": model_id}, request_id=request_id))["key"]

@@ -115,9 +115,92 @@ class ModelGeometrySchema(Schema):
     face_colors: list[Color | None] = Field(default_factory=list)
 
 
+#: An id of a node or a part in a document.
+DocumentId = Annotated[str, Field(pattern=r"^[A-Za-z0-9_.:-]{1,64}$")]
+
+
+class MeshInSchema(Schema):
+    """Imported triangles: vertices and counter-clockwise vertex-index triples (millimetres)."""
+
+    vertices: list[Annotated[list[Float], Field(min_length=3, max_length=3)]] = Field(min_length=1)
+    triangles: list[Annotated[list[int], Field(min_length=3, max_length=3)]] = Field(min_length=1)
+
+
+class NodeSchema(Schema):
+    """A node of a document: an assembly (``children``) or an instance of one part (``part``)."""
+
+    id: DocumentId
+    name: str = Field(default="node", max_length=200)
+    transform: list[Float] | None = Field(
+        default=None, min_length=16, max_length=16,
+        description="The local placement relative to the parent, a 4 x 4 matrix row-major: rigid or uniformly "
+        "scaled (scale > 0), last row [0, 0, 0, 1]. Absent or null: the identity.")
+    color: Color | None = Field(default=None, description="An instance colour: overrides the part's.")
+    layer: str | None = Field(default=None, max_length=200)
+    product: str | None = Field(default=None, max_length=200, description="An assembly's product name.")
+    children: list[DocumentId] | None = Field(default=None, description="An assembly's child node ids, in order.")
+    part: DocumentId | None = Field(default=None, description="The id of the part an instance places.")
+
+
+class PartSchema(Schema):
+    """A part of a document: geometry stored once, placed by every node that refers to it."""
+
+    id: DocumentId
+    name: str = Field(default="part", max_length=200)
+    color: Color | None = None
+    face_colors: list[Color | None] = Field(default_factory=list, description="Empty, or one per face.")
+    layers: list[str] = Field(default_factory=list)
+    faces: list[SurfaceSchema] = Field(default_factory=list)
+    curves: list[CurveSchema] = Field(default_factory=list)
+    mesh: MeshInSchema | None = None
+
+
+class DocumentSchema(Schema):
+    """A CAD document, version 1: a tree of nodes (assemblies and instances) over parts (see the README).
+
+    Every node but the root has exactly one parent; a part used N times is stored once and referenced by
+    N instance nodes. Lengths are millimetres; ``unit`` records the source file's unit.
+    """
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "type": "document",
+                    "version": 1,
+                    "name": "pair",
+                    "unit": "mm",
+                    "root": "n0",
+                    "nodes": [
+                        {"id": "n0", "name": "pair", "children": ["n1", "n2"]},
+                        {"id": "n1", "name": "ring_1", "part": "p0"},
+                        {"id": "n2", "name": "ring_2", "part": "p0", "color": "#ff0000",
+                         "transform": [1, 0, 0, 5, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]},
+                    ],
+                    "parts": [{"id": "p0", "name": "ring", "curves": [CIRCLE_EXAMPLE]}],
+                }
+            ]
+        }
+    )
+
+    type: Literal["document"]
+    version: Literal[1] = 1
+    name: str = Field(default="model", max_length=200)
+    unit: Literal["mm", "cm", "m", "um", "km", "inch", "ft"] | None = "mm"
+    root: DocumentId = "n0"
+    nodes: list[NodeSchema] = Field(min_length=1)
+    parts: list[PartSchema] = Field(min_length=1)
+
+
 #: Any geometry the kernel understands, told apart by ``type``.
 AnyGeometry = Annotated[
     CurveSchema | SurfaceSchema | ModelGeometrySchema,
+    Field(discriminator="type"),
+]
+
+#: What a model can be made from: any geometry, or a whole document.
+ModelInput = Annotated[
+    CurveSchema | SurfaceSchema | ModelGeometrySchema | DocumentSchema,
     Field(discriminator="type"),
 ]
 

@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from service.exchange import FORMATS
 
 from .common import ErrorDetail, PositiveFloat, Response, Schema
-from .geometry import CIRCLE_EXAMPLE, AnyGeometry, Color, CurveSchema, SurfaceSchema
+from .geometry import CIRCLE_EXAMPLE, Color, CurveSchema, ModelInput, SurfaceSchema
 
 #: Formats that models export to (``service.exchange.FORMATS`` with ``can_export``).
 EXPORT_FORMATS = tuple(name for name, info in FORMATS.items() if info.can_export)
@@ -46,13 +46,13 @@ JOB_EXAMPLE: dict[str, Any] = {
 
 
 class CreateModelRequest(Schema):
-    """Either ``geometry`` (a curve, a surface or a whole model) or ``faces`` and/or ``curves``."""
+    """Either ``geometry`` (a curve, a surface, a flat model or a document) or ``faces`` and/or ``curves``."""
 
     model_config = ConfigDict(
         json_schema_extra={"examples": [{"geometry": CIRCLE_EXAMPLE, "name": "ring", "color": "#c0c0c0"}]}
     )
 
-    geometry: AnyGeometry | None = None
+    geometry: ModelInput | None = None
     faces: list[SurfaceSchema] | None = Field(
         default=None, description="NURBS faces (sewn into a shell or solid on export)."
     )
