@@ -104,14 +104,14 @@ def check_geometry_limits(schema: Any, prefix: str | None, settings: Settings) -
     elif isinstance(schema, DocumentSchema):
         total = 0
         for i, part in enumerate(schema.parts):
-            where = join_field(prefix, f"parts[{i}]")
+            part_field = join_field(prefix, f"parts[{i}]")
             for k, face in enumerate(part.faces):
-                check_geometry_limits(face, join_field(where, f"faces[{k}]"), settings)
+                check_geometry_limits(face, join_field(part_field, f"faces[{k}]"), settings)
             for k, curve in enumerate(part.curves):
-                check_geometry_limits(curve, join_field(where, f"curves[{k}]"), settings)
+                check_geometry_limits(curve, join_field(part_field, f"curves[{k}]"), settings)
             total += sum(surface_count(f) for f in part.faces) + sum(len(c.control_points) for c in part.curves)
             if part.mesh is not None:
-                check_count(join_field(where, "mesh.vertices") or "mesh.vertices", "mesh vertices",
+                check_count(join_field(part_field, "mesh.vertices") or "mesh.vertices", "mesh vertices",
                             len(part.mesh.vertices), settings.max_control_points)
                 total += len(part.mesh.vertices)
         check_count(join_field(prefix, "parts") or "parts", "control points and mesh vertices in all", total,
