@@ -162,24 +162,28 @@ def face_samples(face, count: int = 7) -> np.ndarray:
 
 @pytest.mark.parametrize("name", FILES)
 def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
+    # An assembly is a document of parts: each part's B-rep faces become that part's NURBS faces.
     model = imported[name].model
     document = model_to_json(model)
-    shape = bridge.brep_from_bytes(model.parts[0].brep)
-    faces = bridge.iter_faces(shape)
-    assert len(document["parts"][0]["faces"]) == len(faces) == imported[name].report["faces"]
-    diagonal = float(np.linalg.norm(np.subtract(imported[name].report["bbox"]["max"],
-                                                imported[name].report["bbox"]["min"])))
+    report = imported[name].report
+    diagonal = float(np.linalg.norm(np.subtract(report["bbox"]["max"], report["bbox"]["min"])))
     bound = 1e-9 * diagonal  # conversions to NURBS are exact for the analytic surfaces in these files
-    sampled = 0
-    for face, data in zip(faces, document["parts"][0]["faces"]):
-        surface = BSplineSurface.from_dict(data)
-        occ = bridge.surface_to_occ(surface)
-        for point in face_samples(face):
-            projection = GeomAPI_ProjectPointOnSurf(gp_Pnt(*point), occ)
-            assert projection.NbPoints() > 0
-            assert projection.LowerDistance() <= bound, (name, projection.LowerDistance(), bound)
-            sampled += 1
-    assert sampled >= len(faces)  # at least one interior point per face on average
+    sampled = total = 0
+    by_id = {part["id"]: part for part in document["parts"]}
+    for part, part_report in zip(model.parts, report["parts"], strict=True):
+        assert part_report["id"] == part.id
+        faces = bridge.iter_faces(bridge.brep_from_bytes(part.brep))
+        assert len(by_id[part.id]["faces"]) == len(faces) == part_report["faces"]
+        total += len(faces)
+        for face, data in zip(faces, by_id[part.id]["faces"]):
+            surface = BSplineSurface.from_dict(data)
+            occ = bridge.surface_to_occ(surface)
+            for point in face_samples(face):
+                projection = GeomAPI_ProjectPointOnSurf(gp_Pnt(*point), occ)
+                assert projection.NbPoints() > 0
+                assert projection.LowerDistance() <= bound, (name, projection.LowerDistance(), bound)
+                sampled += 1
+    assert sampled >= total  # at least one interior point per face on average
 
 
 def test_converted_json_reimports(imported):

@@ -11,11 +11,13 @@ as many shape records as the ``TShapes`` count declares.
 from __future__ import annotations
 
 import re
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from service.errors import ExchangeError
 from service.model import Model
 from service.occ.bridge import BridgeError, BuiltShape, brep_from_bytes, brep_to_bytes
+from service.occ.xcaf import XDocument, XNode, XPart
 
 from .registry import Handler, Written
 
@@ -57,18 +59,18 @@ def check_text(data: bytes) -> None:
                             "file")
 
 
-def read(data: bytes) -> dict[str, Any]:
-    """Read BREP text (runs in the sandbox child); same keys as :func:`service.exchange.step.read`."""
+def read(data: bytes) -> XDocument:
+    """Read BREP text (runs in the sandbox child): one part, placed once, without a name."""
     check_text(data)
     try:
-        brep_from_bytes(data)
+        shape = brep_from_bytes(data)
     except BridgeError:
         raise ExchangeError("not a readable BREP file (malformed)", "file") from None
-    return {"brep": data, "name": None, "color": None, "face_colors": (), "file_unit": None, "schema": None}
+    return XDocument((XNode(None, part=0),), (XPart(None, shape),), 0, "mm")
 
 
-def write_file(built: BuiltShape, model: Model, options: ExportOptions) -> Written:
-    """The shape's BREP text; a warning when the model had names or colors to lose."""
+def write_file(built: BuiltShape, parts: Mapping[str, BuiltShape], model: Model, options: ExportOptions) -> Written:
+    """The document's BREP text: a compound of every instance of every part, placed (no names or colours)."""
     lost = any(part.color is not None or part.face_colors for part in model.parts) or any(
         node.color is not None for node in model.nodes)
     return Written(brep_to_bytes(built.shape), warnings=("BREP keeps no names or colors",) if lost else ())

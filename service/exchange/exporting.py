@@ -36,7 +36,7 @@ from service.occ.sandbox import SandboxError, isolated
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
-from .reports import document_report, model_report, part_report, reoriented_faces
+from .reports import document_report, model_report, part_report, reoriented_faces, tree_counts
 
 if TYPE_CHECKING:
     from .formats import ExportOptions, FormatInfo
@@ -141,7 +141,7 @@ def _export_brep(model: Model, handler: Handler, options: ExportOptions) -> tupl
     if any(part.mesh is not None for part in model.parts):
         warnings.append("the mesh was written as a faceted B-rep: one planar face per triangle")
     assert handler.write is not None
-    written = handler.write(built, model, options)
+    written = handler.write(built, parts, model, options)
     report.update(written.report)
     report["warnings"] = [*warnings, *written.warnings]
     return written.data, report
@@ -248,7 +248,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
             imported = from_kernel_mesh(part.mesh, "imported")
             mesh = MeshData(imported.vertices, imported.triangles, imported.normals, None, None, None, "imported")
             face_counts[part.id] = 1
-        elif part.id in built:
+        elif part.id in built and built[part.id].faces:
             part_tolerance = tolerance / scales[part.id]
             remaining = max(0, budget - used) // counts[part.id]
             if part.brep is not None or options.mesher == "occ":
@@ -265,6 +265,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
                 mesh = from_kernel_mesh(kernel_mesh, "knotwork")
             face_counts[part.id] = len(built[part.id].faces)
         else:
+            # Curves only (a kernel wireframe, an imported part of edges): nothing to mesh.
             face_counts[part.id] = 0
             continue
         used += counts[part.id] * int(mesh.triangles.shape[0])
@@ -325,5 +326,5 @@ def _export_mesh(
     if "occ" in mesh.mesher.split("+") and any(part.brep is not None for part in model.parts):
         warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
-                  unit="mm", curves=curve_count(model), warnings=warnings)
+                  unit="mm", curves=curve_count(model), warnings=warnings, **tree_counts(model))
     return written.data, report

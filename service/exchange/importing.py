@@ -3,7 +3,12 @@
 One pipeline per kind of format (:mod:`service.exchange.registry`): a B-rep
 format's reader and a mesh format's reader run in the sandbox (a hostile file
 costs a forked child, not the worker) and this module makes the model and its
-report from what they found; a model format reads the model itself.
+report from what they found; a model format reads the model itself. A B-rep
+format's reader gives the file's tree (an :class:`~service.occ.xcaf.XDocument`),
+which becomes the document in the child (:mod:`service.exchange.documents`),
+each part measured once (:func:`service.occ.properties.shape_report`) and the
+document's report made from them with the instance transforms applied
+(:func:`service.exchange.reports.document_report`).
 """
 
 from __future__ import annotations
@@ -14,31 +19,36 @@ import numpy as np
 
 from service.errors import ExchangeError
 from service.mesh import MeshData, mesh_summary, weld
-from service.model import UNITS, Model, ModelError, make_mesh
-from service.occ.bridge import BridgeError, brep_from_bytes, count
-from service.occ.properties import shape_report
+from service.model import Model, ModelError, make_mesh
+from service.occ.bridge import BridgeError, BuiltShape, compound_of, count, placed
+from service.occ.properties import bounding_box, shape_report
 from service.occ.sandbox import SandboxError, isolated
 
 from . import registry
+from .documents import model_from_xdocument
 from .limits import read_time_limit
-from .reports import empty_report
+from .reports import document_report, empty_report, parts_report, tree_counts
 
 if TYPE_CHECKING:
     from .formats import FormatInfo
 
 
 def _read_cad(data: bytes, fmt: str) -> dict[str, Any]:
-    """In the sandbox: read, check, measure; returns picklable facts."""
+    """In the sandbox: read the file's tree, make the document, measure each part once; picklable facts."""
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
 
     reader = registry.handler(fmt).read
     assert reader is not None
-    found: dict[str, Any] = reader(data)
-    shape = brep_from_bytes(found["brep"])
-    if count(shape, TopAbs_FACE) == 0 and count(shape, TopAbs_EDGE) == 0:
+    document = reader(data)
+    if all(count(p.shape, TopAbs_FACE) == 0 and count(p.shape, TopAbs_EDGE) == 0 for p in document.parts):
         raise ExchangeError(f"the {fmt.upper()} file contains no faces or edges", "file")
-    found["report"] = shape_report(shape)
-    return found
+    model = model_from_xdocument(document)
+    shapes = {f"p{k}": BuiltShape(part.shape, (), 0, 0) for k, part in enumerate(document.parts)}
+    part_reports = {part_id: shape_report(built.shape) for part_id, built in shapes.items()}
+    box = bounding_box(compound_of([placed(shapes[i.part.id], i.transform).shape for i in model.instances()]))
+    report = document_report(model, part_reports, box)
+    return {"model": model, "report": report, "parts": parts_report(model, part_reports),
+            "unit": document.unit, "schema": document.schema}
 
 
 def _read_mesh(data: bytes, fmt: str) -> tuple[np.ndarray, np.ndarray]:
@@ -59,12 +69,11 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
     try:
         if handler.kind == "brep":
             found = isolated(_read_cad, data, info.name, what=what, time_limit=read_time_limit(len(data)))
-            unit = found["file_unit"] or ("mm" if info.name == "brep" else None)
-            model = Model.single(name or found["name"] or "model", brep=found["brep"], color=found["color"],
-                                 face_colors=tuple(found["face_colors"]), unit=unit if unit in UNITS else None)
+            model = found["model"] if name is None else found["model"].renamed(name)
             report = empty_report(info.name, model.name)
             report.update(found["report"])
-            report.update(unit=unit, schema=found["schema"], curves=0)
+            report.update(unit=found["unit"], schema=found["schema"], curves=0, parts=found["parts"],
+                          **tree_counts(model))
             return model, report
         vertices, triangles = isolated(_read_mesh, data, info.name, what=what, time_limit=read_time_limit(len(data)))
     except SandboxError as exc:
@@ -81,5 +90,5 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
     model = Model.single(name or "model", mesh=mesh, unit=unit)
     report = empty_report(info.name, model.name)
     report.update(mesh_summary(MeshData(vertices, triangles, None, None, None, None, "imported")))
-    report.update(unit=unit, faces=0, solids=0, shells=0, curves=0)
+    report.update(unit=unit, faces=0, solids=0, shells=0, curves=0, **tree_counts(model))
     return model, report

@@ -11,9 +11,10 @@ OpenCascade. A new format is a module and one line in ``FORMATS``.
 Three kinds of handler, one pipeline each (:mod:`service.exchange.exporting`
 and :mod:`service.exchange.importing`):
 
-``"brep"``  ``read(data) -> dict`` (``brep`` text, ``name``, ``color``, ``face_colors``, ``file_unit``,
-            ``schema``; run in the sandbox) and ``write(built, model, options) -> Written`` (the model
-            sewn by :func:`service.occ.bridge.shape_from_model`).
+``"brep"``  ``read(data) -> XDocument`` (the file's tree, :class:`service.occ.xcaf.XDocument`; run in the
+            sandbox, where :mod:`service.exchange.documents` makes it the document) and
+            ``write(built, parts, model, options) -> Written`` (``parts``: each part built once, by id;
+            ``built``: every instance placed, :func:`service.occ.bridge.shape_from_model`).
 ``"mesh"``  ``read(data) -> (vertices (n, 3) float64, triangles (m, 3) int64)`` (run in the sandbox,
             welded after) and ``write(mesh, model, options) -> Written`` (a :class:`service.mesh.MeshData`).
 ``"model"`` ``read(data, name) -> (Model, report)`` and ``write(model, options) -> Written``: the format

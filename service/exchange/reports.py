@@ -16,7 +16,7 @@ from service.occ.properties import bounding_box, faces_in_solids, shape_report, 
 REPORT_KEYS = (
     "format", "name", "valid", "watertight", "volume", "area", "bbox", "centroid", "faces", "solids", "shells",
     "edges", "curves", "triangles", "vertices", "tolerance", "deviation", "mesher", "angular_tolerance", "unit",
-    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings",
+    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings", "nodes", "instances", "parts",
 )
 
 
@@ -106,21 +106,39 @@ def document_report(model: Model, part_reports: Mapping[str, Mapping[str, Any]],
             "centroid": centroid, "bbox": placed_box, **counts}
 
 
+def tree_counts(model: Model) -> dict[str, int]:
+    """``nodes`` and ``instances`` (placed parts) of the document, for its report."""
+    return {"nodes": len(model.nodes), "instances": sum(1 for _ in model.instances())}
+
+
+def parts_report(model: Model, part_reports: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The report's ``parts``: per part its ``id``, ``name``, ``kind``, ``instances`` and its own report."""
+    counts = dict.fromkeys((part.id for part in model.parts), 0)
+    for instance in model.instances():
+        counts[instance.part.id] += 1
+    return [{"id": part.id, "name": part.name, "kind": part.kind, "instances": counts[part.id],
+             **part_reports[part.id]} for part in model.parts if part.id in part_reports]
+
+
 def model_report(model: Model, built: BuiltShape, parts: Mapping[str, BuiltShape] | None = None) -> dict[str, Any]:
     """The B-rep facts of a built document: :func:`part_report` of a one-part document where it is, else
     :func:`document_report` over its parts (``parts``: the built parts by id, built here when absent).
 
-    ``built`` is the document's placed shape (:func:`service.occ.bridge.shape_from_model`).
+    ``built`` is the document's placed shape (:func:`service.occ.bridge.shape_from_model`). The
+    report's ``parts`` holds each part's own (:func:`parts_report`), ``nodes`` and ``instances``
+    count the tree (:func:`tree_counts`).
     """
     if model.is_single:
-        return part_report(model.parts[0], built)
+        only = part_report(model.parts[0], built)
+        return {**only, "parts": parts_report(model, {model.parts[0].id: only}), **tree_counts(model)}
     shapes = dict(parts or {})
     reports = {}
     for part in model.parts:
         if part.id not in shapes:
             shapes[part.id] = shape_from_part(part)
         reports[part.id] = part_report(part, shapes[part.id])
-    return document_report(model, reports, bounding_box(built.shape))
+    return {**document_report(model, reports, bounding_box(built.shape)), "parts": parts_report(model, reports),
+            **tree_counts(model)}
 
 
 def reoriented_faces(part: Part, built: BuiltShape) -> list[Any]:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -337,18 +337,12 @@ class BuiltShape:
         ``faces[i]`` is the face of the result that came from input face ``i``.
     solids, shells : int
         How many closed solids and open shells (or free faces) the faces formed.
-    color : (r, g, b) or None
-        A built document's colour for the whole shape (:func:`shape_from_model`).
-    face_colors : tuple of (r, g, b) or None
-        Empty, or the colour each of ``faces`` shows (:func:`shape_from_model`).
     """
 
     shape: TopoDS_Shape
     faces: tuple[TopoDS_Face, ...]
     solids: int
     shells: int
-    color: tuple[float, float, float] | None = None
-    face_colors: tuple[tuple[float, float, float] | None, ...] = ()
 
 
 def sewing_tolerance(points: FloatArray) -> float:
@@ -532,32 +526,18 @@ def shape_from_model(model: Model, parts: Mapping[str, BuiltShape] | None = None
     Each part is built once (:func:`shape_from_part`; or taken from ``parts``,
     by part id) and placed per instance (:func:`placed`); ``faces`` are the
     placed faces, instance after instance (:meth:`service.model.Model.instances`
-    order). A one-part document where it is gives its part's shape itself, with the part's colour and
-    face colours; otherwise ``face_colors`` holds the colour each placed face shows (its part's face
-    colour, else its instance's effective colour: :meth:`service.model.Model.instances`).
+    order). A one-part document where it is gives its part's shape itself.
     """
     built = dict(parts or {})
     if model.is_single:
         part = model.parts[0]
-        one = built[part.id] if part.id in built else shape_from_part(part)
-        return replace(one, color=part.color, face_colors=part.face_colors)
+        return built[part.id] if part.id in built else shape_from_part(part)
     for part in model.parts:
         if part.id not in built:
             built[part.id] = shape_from_part(part)
-    shapes: list[TopoDS_Shape] = []
-    faces: list[TopoDS_Face] = []
-    colors: list[tuple[float, float, float] | None] = []
-    solids = shells = 0
-    for instance in model.instances():
-        one = placed(built[instance.part.id], instance.transform)
-        shapes.append(one.shape)
-        faces.extend(one.faces)
-        own = instance.part.face_colors
-        colors.extend((own[i] if i < len(own) else None) or instance.color for i in range(len(one.faces)))
-        solids += one.solids
-        shells += one.shells
-    return BuiltShape(compound_of(shapes), tuple(faces), solids, shells, None,
-                      tuple(colors) if any(c is not None for c in colors) else ())
+    instances = [placed(built[instance.part.id], instance.transform) for instance in model.instances()]
+    return BuiltShape(compound_of([i.shape for i in instances]), tuple(f for i in instances for f in i.faces),
+                      sum(i.solids for i in instances), sum(i.shells for i in instances))
 
 
 def faceted_shape(mesh: Mesh) -> TopoDS_Shape:

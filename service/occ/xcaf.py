@@ -43,7 +43,10 @@ walked depth first; nodes are numbered in that order, so the root is 0.
   an assembly's prototype -> its node's ``color`` when the component has none;
   of the prototype's sub-shape labels (faces, shells, solids) -> the part's
   ``face_colors``, one per face in ``TopExp.MapShapes`` order (a finer
-  sub-shape's colour wins over a coarser one's). A part without faces (a
+  sub-shape's colour wins over a coarser one's); a compound part without a
+  colour of its own whose solids (else shells) all carry one and the same
+  colour has that colour (OpenCascade's STEP writer puts a compound's colour
+  on its solids). A part without faces (a
   wireframe) falls back to the curve colour ``XCAFDoc_ColorCurv``.
 - Layers (``XCAFDoc_LayerTool.GetLayers``): a part gets its prototype's layers;
   a node its component's first layer (an assembly node: its prototype's first
@@ -849,6 +852,8 @@ class _Walk:
         color = prototype.color
         if color is None and not TopExp_Explorer(shape, TopAbs_FACE).More():
             color = _color(prototype.label, (XCAFDoc_ColorType.XCAFDoc_ColorCurv,))
+        if color is None:
+            color = _common_body_color(prototype.label, shape)
         part = XPart(prototype.product, shape, color, _face_colors(prototype.label, shape),
                      self._layers(prototype.label))
         self.parts.append(part)
@@ -889,6 +894,38 @@ def _color(label: TDF_Label, kinds: Sequence[XCAFDoc_ColorType] = _SURFACE_KINDS
     for kind in kinds:
         if XCAFDoc_ColorTool.GetColor_s(label, kind, found):
             return _srgb(found)
+    return None
+
+
+def _common_body_color(prototype: TDF_Label, shape: TopoDS_Shape) -> Color | None:
+    """The one colour every solid (else every shell) of a compound part carries on its sub-shape label.
+
+    OpenCascade's STEP writer puts a compound part's colour on each of its
+    solids (a compound has no representation item to style), so it reads back
+    as sub-shape colours: when they cover every solid (or shell) and agree,
+    that is the part's colour.
+    """
+    if shape.ShapeType() not in (TopAbs_ShapeEnum.TopAbs_COMPOUND, TopAbs_ShapeEnum.TopAbs_COMPSOLID):
+        return None
+    subs = TDF_LabelSequence()
+    XCAFDoc_ShapeTool.GetSubShapes_s(prototype, subs)
+    for kind in (TopAbs_ShapeEnum.TopAbs_SOLID, TopAbs_ShapeEnum.TopAbs_SHELL):
+        bodies = TopTools_IndexedMapOfShape()
+        TopExp.MapShapes_s(shape, kind, bodies)
+        if bodies.Size() == 0:
+            continue
+        found: dict[int, Color] = {}
+        for i in range(1, subs.Length() + 1):
+            sub_shape = XCAFDoc_ShapeTool.GetShape_s(subs.Value(i))
+            if sub_shape.IsNull() or sub_shape.ShapeType() != kind:
+                continue
+            color = _color(subs.Value(i))
+            index = bodies.FindIndex(sub_shape)
+            if color is not None and index:
+                found[index] = color
+        if len(found) == bodies.Size() and len(set(found.values())) == 1:
+            return next(iter(found.values()))
+        return None
     return None
 
 
