@@ -452,7 +452,14 @@ paths:
       tags:
       - models
       summary: Store geometry as a model
-      description: Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id).
+      description: 'Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id).
+
+
+        The report holds the counts, the control net''s box, and what the kernel finds without
+
+        OpenCascade: whether the faces close (their boundary curves pair up exactly), the volume of
+
+        the closed shells, area, centroid and the exact bounding box (see ``service/reports.py``).'
       operationId: createModel
       requestBody:
         content:
@@ -3922,6 +3929,11 @@ components:
           additionalProperties: true
           type: object
           title: Report
+          description: 'A kernel model''s: faces, curves, control_points, control_box (the control nets'' box), closed (every
+            face in a closed shell: boundary curves paired exactly), solids, shells, volume (of the closed shells; null when
+            none), area, centroid (of the volume, else of the area), bbox ({min, max}: the exact box, tight to 1e-9 of the
+            model''s size), warnings; by the kernel''s quadrature, no OpenCascade. An imported model''s: the report of its
+            import.'
         links:
           $ref: '#/components/schemas/ModelLinks'
       additionalProperties: false
@@ -3953,7 +3965,27 @@ components:
           mesh: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f/mesh
           self: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
         name: ring
-        report: {}
+        report:
+          bbox:
+            max:
+            - 1
+            - 1
+            - 0
+            min:
+            - -1
+            - -1
+            - 0
+          control_box:
+          - - -1
+            - -1
+            - 0
+          - - 1
+            - 1
+            - 0
+          control_points: 9
+          curves: 1
+          faces: 0
+          warnings: []
     ParamCount:
       properties:
         count:

@@ -15,6 +15,7 @@ from service.api.inputs import check_geometry_limits, curve_from, model_from, su
 from service.api.schemas.common import error_responses
 from service.api.schemas.geometry import CurveSchema, ModelGeometrySchema, SurfaceSchema
 from service.api.schemas.models import MODEL_ID, CreateModelRequest, ModelResponse
+from service.reports import kernel_report
 from service.storage import NotFound, Storage
 
 router = APIRouter(
@@ -63,6 +64,13 @@ def _control_box(model: Any) -> dict[str, Any]:
         stacked = np.vstack(nets)
         report["control_box"] = [stacked.min(axis=0).tolist(), stacked.max(axis=0).tolist()]
     return report
+
+
+def _report(model: Any) -> dict[str, Any]:
+    """A kernel model's report: counts, the control box, and the kernel's own report
+    (:func:`service.reports.kernel_report`: closedness, volume, area, centroid, exact box).
+    A model stored already keeps the report it has (``save_model`` returns its metadata)."""
+    return {**_control_box(model), **kernel_report(model.faces, model.curves)}
 
 
 def _model_body(body: CreateModelRequest, services: ServicesDep) -> tuple[dict[str, Any], str | None]:
@@ -115,10 +123,15 @@ def _model_body(body: CreateModelRequest, services: ServicesDep) -> tuple[dict[s
     summary="Store geometry as a model",
 )
 def create_model(body: CreateModelRequest, services: ServicesDep) -> JSON:
-    """Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id)."""
+    """Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id).
+
+    The report holds the counts, the control net's box, and what the kernel finds without
+    OpenCascade: whether the faces close (their boundary curves pair up exactly), the volume of
+    the closed shells, area, centroid and the exact bounding box (see ``service/reports.py``).
+    """
     data, prefix = _model_body(body, services)
     model = model_from(data, prefix or "")
-    meta = repository.save_model(services.storage, model, _control_box(model), {"format": "json"})
+    meta = repository.save_model(services.storage, model, _report(model), {"format": "json"})
     location = f"/v1/models/{meta['id']}"
     return JSON(model_view(meta), status_code=201, headers={"Location": location})
 

@@ -94,7 +94,20 @@ class ModelResponse(Response):
                     "curves": 1,
                     "color": [0.75, 0.75, 0.75],
                     "created_at": "2026-12-13T12:00:00+00:00",
-                    "report": {},
+                    "report": {
+                        "faces": 0,
+                        "curves": 1,
+                        "control_points": 9,
+                        "control_box": [[-1, -1, 0], [1, 1, 0]],
+                        "closed": None,
+                        "solids": None,
+                        "shells": None,
+                        "volume": None,
+                        "area": None,
+                        "centroid": None,
+                        "bbox": {"min": [-1, -1, 0], "max": [1, 1, 0]},
+                        "warnings": [],
+                    },
                     "links": {
                         "self": "/v1/models/" + "9f" * 32,
                         "geometry": "/v1/models/" + "9f" * 32 + "/geometry",
@@ -115,7 +128,13 @@ class ModelResponse(Response):
     curves: int
     color: list[float] | None
     created_at: str
-    report: dict[str, Any]
+    report: dict[str, Any] = Field(
+        description="A kernel model's: faces, curves, control_points, control_box (the control nets' box), closed "
+        "(every face in a closed shell: boundary curves paired exactly), solids, shells, volume (of the closed "
+        "shells; null when none), area, centroid (of the volume, else of the area), bbox ({min, max}: the exact "
+        "box, tight to 1e-9 of the model's size), warnings; by the kernel's quadrature, no OpenCascade. An "
+        "imported model's: the report of its import."
+    )
     links: ModelLinks
 
 
