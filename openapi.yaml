@@ -81,7 +81,14 @@ paths:
       tags:
       - curves
       summary: The B-spline through the points
-      description: Global interpolation (The NURBS Book A9.1); ``closed`` gives a periodic curve.
+      description: 'Global interpolation (The NURBS Book A9.1); ``closed`` gives a periodic curve.
+
+
+        ``parameters`` and ``knots`` take the place of the computed ones (scipy''s ``make_interp_spline(x, y,
+
+        t=...)``), checked against each other (Schoenberg-Whitney); ``end_condition`` gives natural or
+
+        not-a-knot cubics.'
       operationId: interpolateCurve
       requestBody:
         content:
@@ -116,7 +123,14 @@ paths:
       tags:
       - curves
       summary: Least-squares B-spline fit
-      description: Least squares with both end points fixed (The NURBS Book A9.7).
+      description: 'Least squares with both end points fixed (The NURBS Book A9.7).
+
+
+        ``max_error`` is measured at the data''s parameters, ``max_deviation`` bounds the curve between
+
+        them too. A fit whose system is ill-conditioned (more control points than the parameters
+
+        determine) is refused: 422, code ``ill_conditioned``, field ``n_control``.'
       operationId: approximateCurve
       requestBody:
         content:
@@ -286,6 +300,121 @@ paths:
       security:
       - ApiKey: []
       - {}
+  /v1/curves/split:
+    post:
+      tags:
+      - curves
+      summary: Split a curve at a parameter
+      description: 'Two curves on ``[start, t]`` and ``[t, end]`` that together are the curve (knot insertion to full
+
+        multiplicity, The NURBS Book 5.3).'
+      operationId: splitCurve
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SplitCurveRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SplitCurveResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/curves/remove-knot:
+    post:
+      tags:
+      - curves
+      summary: Remove a knot (within a tolerance)
+      description: 'Tiller''s knot removal (The NURBS Book A5.8): the knot ``t`` removed ``times`` times if the curve then
+
+        stays within ``tolerance``. A knot that cannot be removed (not a knot, ``times`` above its
+
+        multiplicity, or the shape would move more than ``tolerance``) is a 422 with code ``knot_not_removable``.'
+      operationId: removeKnot
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/RemoveKnotRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CurveResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/curves/length:
+    post:
+      tags:
+      - curves
+      summary: Arc length of a curve or a range, and parameters at given lengths
+      description: '``integral |C''(t)| dt`` over ``[start, end]`` by adaptive Gauss-Kronrod quadrature to ``tolerance``
+
+        (relative); with ``lengths``, the parameters where the arc length from ``start`` reaches each
+
+        (Newton''s method safeguarded by bisection).'
+      operationId: curveLength
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/CurveLengthRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CurveLengthResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
   /v1/surfaces/revolve:
     post:
       tags:
@@ -341,6 +470,154 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/EvaluateSurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/insert-knot:
+    post:
+      tags:
+      - surfaces
+      summary: Insert a knot in u or v (shape unchanged)
+      description: Boehm's knot insertion on every row of the net across ``direction`` (The NURBS Book A5.3).
+      operationId: insertSurfaceKnot
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SurfaceKnotRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/split:
+    post:
+      tags:
+      - surfaces
+      summary: Split a surface at a parameter of u or v
+      description: 'Two surfaces on ``[start, t]`` and ``[t, end]`` of ``direction`` that together are the surface
+
+        (the curve split on every row; OpenCascade''s ``Geom_BSplineSurface::Segment`` on either side).'
+      operationId: splitSurface
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SplitSurfaceRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SplitSurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/remove-knot:
+    post:
+      tags:
+      - surfaces
+      summary: Remove a knot of u or v (within a tolerance)
+      description: 'Knot removal (The NURBS Book A5.8) on every row of the net across ``direction``: done only if every
+
+        row, and so the surface, stays within ``tolerance``; a knot that cannot be removed is a 422 with code
+
+        ``knot_not_removable`` (as for curves).'
+      operationId: removeSurfaceKnot
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/RemoveSurfaceKnotRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/isocurve:
+    post:
+      tags:
+      - surfaces
+      summary: An iso-parametric curve of a surface and its arc length
+      description: 'The exact curve where ``direction`` is held at ``t``, its arc length over ``[start, end]`` (adaptive
+
+        Gauss-Kronrod to ``tolerance``) and, with ``lengths``, the curve parameters where they are reached.'
+      operationId: surfaceIsocurve
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/IsocurveRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/IsocurveResponse'
         '413':
           description: The body is larger than the limit.
           content:
@@ -1546,6 +1823,18 @@ components:
         mean_error:
           type: number
           title: Mean Error
+        max_deviation:
+          type: number
+          title: Max Deviation
+          description: 'A bound between the samples too: for t between two points'' parameters the curve lies within this
+            of the segment joining the points (from the Bezier control points of each piece; not sampled).'
+        condition:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Condition
+          description: Estimated condition number of the least-squares normal matrix (LAPACK's 1-norm estimate); fits above
+            1e10 are refused with 422 code ill_conditioned on n_control.
       additionalProperties: false
       type: object
       required:
@@ -1553,9 +1842,12 @@ components:
       - parameters
       - max_error
       - mean_error
+      - max_deviation
+      - condition
       title: ApproximateResponse
       examples:
-      - curve:
+      - condition: 12.5
+        curve:
           control_points:
           - - 0
             - 0
@@ -1584,6 +1876,7 @@ components:
           - 1
           - 1
           type: bspline_curve
+        max_deviation: 0.05
         max_error: 0.01
         mean_error: 0.004
         parameters:
@@ -2244,6 +2537,167 @@ components:
           - 0.7071067811865476
           - 1
         name: ring
+    CurveLengthRequest:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveSchema'
+        start:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Start
+          description: 'Where the range starts (default: the domain''s start).'
+        end:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: End
+          description: 'Where it ends (default: the domain''s end).'
+        lengths:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Lengths
+          description: 'Arc lengths measured from start, each in [0, length from start to the domain''s end]: the parameters
+            where they are reached are returned (arc-length reparametrization).'
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Relative accuracy of the lengths (adaptive Gauss-Kronrod), in [1e-14, 1e-3].
+          default: 1.0e-10
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      title: CurveLengthRequest
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+      - curve:
+          control_points:
+          - - 1
+            - 0
+            - 0
+          - - 1
+            - 1
+            - 0
+          - - 0
+            - 1
+            - 0
+          - - -1
+            - 1
+            - 0
+          - - -1
+            - 0
+            - 0
+          - - -1
+            - -1
+            - 0
+          - - 0
+            - -1
+            - 0
+          - - 1
+            - -1
+            - 0
+          - - 1
+            - 0
+            - 0
+          degree: 2
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0.25
+          - 0.25
+          - 0.5
+          - 0.5
+          - 0.75
+          - 0.75
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+          weights:
+          - 1
+          - 0.7071067811865476
+          - 1
+          - 0.7071067811865476
+          - 1
+          - 0.7071067811865476
+          - 1
+          - 0.7071067811865476
+          - 1
+        lengths:
+        - 0
+        - 1
+        - 2
+        start: 0.25
+    CurveLengthResponse:
+      properties:
+        length:
+          type: number
+          title: Length
+          description: Arc length from start to end.
+        start:
+          type: number
+          title: Start
+        end:
+          type: number
+          title: End
+        parameters:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Parameters
+          description: Where each of lengths is reached; null without lengths.
+      additionalProperties: false
+      type: object
+      required:
+      - length
+      - start
+      - end
+      - parameters
+      title: CurveLengthResponse
+      examples:
+      - end: 1.0
+        length: 6.283185307179586
+        parameters:
+        - 0.25
+        - 0.4092
+        - 0.5685
+        start: 0.0
     CurveOut:
       properties:
         type:
@@ -2512,6 +2966,11 @@ components:
           - 0.7071067811865476
           - 1
     CurveSchema:
+      oneOf:
+      - required:
+        - control_points
+      - required:
+        - homogeneous_points
       properties:
         type:
           type: string
@@ -2541,7 +3000,8 @@ components:
           type: array
           minItems: 2
           title: Control Points
-          description: (n + 1, dim) points.
+          description: '(n + 1, dim) points. The control points come in one of two forms: control_points (with optional weights),
+            or homogeneous_points, each (w x, w y[, w z], w): exactly one of the two.'
         weights:
           anyOf:
           - items:
@@ -2549,13 +3009,26 @@ components:
             type: array
           - type: 'null'
           title: Weights
-          description: n + 1 positive weights for NURBS; null otherwise.
+          description: n + 1 positive weights for NURBS (with control_points); null otherwise.
+        homogeneous_points:
+          anyOf:
+          - items:
+              items:
+                type: number
+              type: array
+              minItems: 2
+              description: '(w x, w y[, w z], w): a control point times its weight, then the weight.'
+            type: array
+            minItems: 2
+          - type: 'null'
+          title: Homogeneous Points
+          description: '(n + 1, dim + 1): the control points times their weights, the weights last (geomdl''s ctrlptsw, splipy''s
+            and verb''s rational form), instead of control_points and weights.'
       additionalProperties: false
       type: object
       required:
       - degree
       - knots
-      - control_points
       title: CurveSchema
       description: 'A B-spline or NURBS curve: ``degree``, the full knot vector with repeats, control points, optional weights.
 
@@ -2643,6 +3116,25 @@ components:
         - 1
         - 0.7071067811865476
         - 1
+      - degree: 2
+        homogeneous_points:
+        - - 1
+          - 0
+          - 1
+        - - 0.7071067811865476
+          - 0.7071067811865476
+          - 0.7071067811865476
+        - - 0
+          - 1
+          - 1
+        knots:
+        - 0
+        - 0
+        - 0
+        - 1
+        - 1
+        - 1
+        type: bspline_curve
     ErrorDetail:
       properties:
         code:
@@ -3261,6 +3753,34 @@ components:
           - type: 'null'
           title: End Derivative
           description: Tangent to match at the last point.
+        parameters:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Parameters
+          description: 'The parameter of each point, strictly increasing (scipy''s x); default: from parametrization. The
+            curve''s domain runs from the first to the last.'
+        knots:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Knots
+          description: 'The full knot vector, n + degree + 2 values (scipy''s t): its domain must hold the parameters and
+            every basis function needs a parameter where it is non-zero (Schoenberg-Whitney); default: averaging.'
+        end_condition:
+          anyOf:
+          - type: string
+            enum:
+            - natural
+            - not-a-knot
+          - type: 'null'
+          title: End Condition
+          description: 'Cubics, instead of end derivatives: "natural" (zero second derivative at both ends, scipy''s bc_type="natural")
+            or "not-a-knot" (one cubic across each pair of end spans).'
       additionalProperties: false
       type: object
       required:
@@ -3269,6 +3789,33 @@ components:
       examples:
       - degree: 3
         parametrization: chord
+        points:
+        - - 0
+          - 0
+          - 0
+        - - 1
+          - 1
+          - 0
+        - - 2
+          - 0
+          - 0
+        - - 3
+          - 1
+          - 0
+        - - 4
+          - 0
+          - 0
+        - - 5
+          - 1
+          - 0
+      - end_condition: natural
+        parameters:
+        - 0
+        - 1
+        - 2
+        - 3
+        - 4
+        - 5
         points:
         - - 0
           - 0
@@ -3338,6 +3885,152 @@ components:
         - 0.0
         - 0.5
         - 1.0
+    IsocurveRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: 'The direction held fixed: "u" gives v -> S(t, v) (OpenCascade''s UIso), "v" gives u -> S(u, t).'
+        t:
+          type: number
+          title: T
+          description: Where it is held, inside that direction's domain.
+        start:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Start
+          description: 'Range of the curve to measure (default: its domain).'
+        end:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: End
+        lengths:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Lengths
+          description: 'Arc lengths from start: the curve parameters where they are reached.'
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Relative accuracy of the lengths, in [1e-14, 1e-3].
+          default: 1.0e-10
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: IsocurveRequest
+      examples:
+      - direction: u
+        lengths:
+        - 0.5
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.5
+    IsocurveResponse:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveOut'
+          description: The isocurve (exact), on the other direction's knots.
+        length:
+          type: number
+          title: Length
+          description: Its arc length from start to end.
+        start:
+          type: number
+          title: Start
+        end:
+          type: number
+          title: End
+        parameters:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Parameters
+          description: Where each of lengths is reached; null without lengths.
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      - length
+      - start
+      - end
+      - parameters
+      title: IsocurveResponse
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        end: 1.0
+        length: 1.2
+        parameters:
+        - 0.41
+        start: 0.0
     JobEnvelope:
       properties:
         job:
@@ -4137,6 +4830,133 @@ components:
       type: object
       title: PlotStyleSchema
       description: Colors and line widths of a picture; every field is optional.
+    RemoveKnotRequest:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveSchema'
+        t:
+          type: number
+          title: T
+          description: An interior knot of the curve.
+        times:
+          type: integer
+          maximum: 25.0
+          minimum: 1.0
+          title: Times
+          description: How many times to remove it.
+          default: 1
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Largest change of shape allowed (model units); more is refused (422).
+          default: 1.0e-09
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      - t
+      title: RemoveKnotRequest
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        t: 0.5
+        times: 1
+        tolerance: 0.1
+    RemoveSurfaceKnotRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: '"u" or "v": the parameter direction the operation works along.'
+        t:
+          type: number
+          title: T
+          description: An interior knot of that direction.
+        times:
+          type: integer
+          maximum: 25.0
+          minimum: 1.0
+          title: Times
+          description: How many times to remove it.
+          default: 1
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Largest change of shape allowed (model units), on every row of the net; more is refused (422).
+          default: 1.0e-09
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: RemoveSurfaceKnotRequest
+      examples:
+      - direction: u
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.5
+        times: 1
+        tolerance: 1.0e-09
     RevolveConstruction:
       properties:
         type:
@@ -4381,6 +5201,301 @@ components:
         - 0
         radius: 2
         type: sphere
+    SplitCurveRequest:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveSchema'
+        t:
+          type: number
+          title: T
+          description: Strictly inside the domain.
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      - t
+      title: SplitCurveRequest
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        t: 0.25
+    SplitCurveResponse:
+      properties:
+        curves:
+          items:
+            $ref: '#/components/schemas/CurveOut'
+          type: array
+          title: Curves
+          description: The pieces on [start, t] and [t, end], each clamped at t.
+      additionalProperties: false
+      type: object
+      required:
+      - curves
+      title: SplitCurveResponse
+      examples:
+      - curves:
+        - control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        - control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+    SplitSurfaceRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: '"u" or "v": the parameter direction the operation works along.'
+        t:
+          type: number
+          title: T
+          description: Strictly inside that direction's domain.
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: SplitSurfaceRequest
+      examples:
+      - direction: v
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.3
+    SplitSurfaceResponse:
+      properties:
+        surfaces:
+          items:
+            $ref: '#/components/schemas/SurfaceOut'
+          type: array
+          title: Surfaces
+          description: The pieces on [start, t] and [t, end] of direction.
+      additionalProperties: false
+      type: object
+      required:
+      - surfaces
+      title: SplitSurfaceResponse
+      examples:
+      - surfaces:
+        - control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        - control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+    SurfaceKnotRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: '"u" or "v": the parameter direction the operation works along.'
+        t:
+          type: number
+          title: T
+          description: Strictly inside that direction's domain.
+        times:
+          type: integer
+          maximum: 25.0
+          minimum: 1.0
+          title: Times
+          description: How many times; the multiplicity may not exceed the degree.
+          default: 1
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: SurfaceKnotRequest
+      examples:
+      - direction: u
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.5
+        times: 1
     SurfaceOut:
       properties:
         type:
@@ -4498,6 +5613,11 @@ components:
           - 1
           type: bspline_surface
     SurfaceSchema:
+      oneOf:
+      - required:
+        - control_points
+      - required:
+        - homogeneous_points
       properties:
         type:
           type: string
@@ -4538,7 +5658,8 @@ components:
           type: array
           minItems: 2
           title: Control Points
-          description: (nu, nv, dim) grid.
+          description: '(nu, nv, dim) grid. The control points come in one of two forms: control_points (with optional weights),
+            or homogeneous_points, each (w x, w y[, w z], w): exactly one of the two.'
         weights:
           anyOf:
           - items:
@@ -4548,7 +5669,22 @@ components:
             type: array
           - type: 'null'
           title: Weights
-          description: (nu, nv) positive weights, or null.
+          description: (nu, nv) positive weights (with control_points), or null.
+        homogeneous_points:
+          anyOf:
+          - items:
+              items:
+                items:
+                  type: number
+                type: array
+                minItems: 2
+                description: '(w x, w y[, w z], w): a control point times its weight, then the weight.'
+              type: array
+            type: array
+            minItems: 2
+          - type: 'null'
+          title: Homogeneous Points
+          description: '(nu, nv, dim + 1): the net times its weights, the weights last, instead of control_points and weights.'
       additionalProperties: false
       type: object
       required:
@@ -4556,7 +5692,6 @@ components:
       - degree_v
       - knots_u
       - knots_v
-      - control_points
       title: SurfaceSchema
       description: A tensor-product B-spline or NURBS surface; ``control_points[i][j]`` goes with u-index i, v-index j.
       examples:

@@ -8,19 +8,37 @@ from typing import Any
 import numpy as np
 from fastapi import APIRouter
 
-from geometry import GeometryError
+from geometry import GeometryError, KnotRemovalError
 from geometry.primitives import revolve
 from service.api.deps import SettingsDep
 from service.api.errors import JSON, APIError, StrictJSONRoute, field_error
-from service.api.inputs import as_array, check_count, curve_from, finite_rows, surface_from
+from service.api.inputs import (
+    as_array,
+    check_count,
+    curve_from,
+    curve_json,
+    finite_rows,
+    kernel_call,
+    surface_count,
+    surface_from,
+)
 from service.api.schemas.common import error_responses
 from service.api.schemas.surfaces import (
     EvaluateSurfaceRequest,
     EvaluateSurfaceResponse,
+    IsocurveRequest,
+    IsocurveResponse,
     ParamGrid,
+    RemoveSurfaceKnotRequest,
     RevolveRequest,
+    SplitSurfaceRequest,
+    SplitSurfaceResponse,
+    SurfaceKnotRequest,
     SurfaceResponse,
 )
+from service.settings import Settings
+
+from .curves import lengths_json
 
 router = APIRouter(tags=["surfaces"], route_class=StrictJSONRoute, responses=error_responses(413, 422))
 
@@ -118,3 +136,96 @@ def evaluate_surface(body: EvaluateSurfaceRequest, settings: SettingsDep) -> JSO
             "grid": grid,
         }
     )
+
+
+def _surface_knot(body: SurfaceKnotRequest, settings: Settings) -> JSON:
+    surface = surface_from(body.surface, "surface", settings)
+    across = surface.n_control_v if body.direction == "u" else surface.n_control_u
+    check_count(
+        "times", "new control points", surface_count(body.surface) + body.times * across, settings.max_control_points
+    )
+    try:
+        refined = surface.insert_knot(body.direction, body.t, body.times)
+    except GeometryError as exc:
+        raise field_error(exc, None) from None
+    return JSON({"surface": refined.to_dict()})
+
+
+@router.post(
+    "/v1/surfaces/insert-knot",
+    operation_id="insertSurfaceKnot",
+    response_model=SurfaceResponse,
+    summary="Insert a knot in u or v (shape unchanged)",
+)
+async def insert_surface_knot(body: SurfaceKnotRequest, settings: SettingsDep) -> JSON:
+    """Boehm's knot insertion on every row of the net across ``direction`` (The NURBS Book A5.3)."""
+    return await kernel_call(surface_count(body.surface) * body.times, _surface_knot, body, settings)
+
+
+def _split_surface(body: SplitSurfaceRequest, settings: Settings) -> JSON:
+    surface = surface_from(body.surface, "surface", settings)
+    try:
+        first, second = surface.split(body.direction, body.t)
+    except GeometryError as exc:
+        raise field_error(exc, None) from None
+    return JSON({"surfaces": [first.to_dict(), second.to_dict()]})
+
+
+@router.post(
+    "/v1/surfaces/split",
+    operation_id="splitSurface",
+    response_model=SplitSurfaceResponse,
+    summary="Split a surface at a parameter of u or v",
+)
+async def split_surface(body: SplitSurfaceRequest, settings: SettingsDep) -> JSON:
+    """Two surfaces on ``[start, t]`` and ``[t, end]`` of ``direction`` that together are the surface
+    (the curve split on every row; OpenCascade's ``Geom_BSplineSurface::Segment`` on either side)."""
+    return await kernel_call(surface_count(body.surface), _split_surface, body, settings)
+
+
+def _remove_surface_knot(body: RemoveSurfaceKnotRequest, settings: Settings) -> JSON:
+    surface = surface_from(body.surface, "surface", settings)
+    try:
+        reduced = surface.remove_knot(body.direction, body.t, body.times, body.tolerance)
+    except KnotRemovalError as exc:
+        raise field_error(exc, None, code="knot_not_removable") from None
+    except GeometryError as exc:
+        raise field_error(exc, None) from None
+    return JSON({"surface": reduced.to_dict()})
+
+
+@router.post(
+    "/v1/surfaces/remove-knot",
+    operation_id="removeSurfaceKnot",
+    response_model=SurfaceResponse,
+    summary="Remove a knot of u or v (within a tolerance)",
+)
+async def remove_surface_knot(body: RemoveSurfaceKnotRequest, settings: SettingsDep) -> JSON:
+    """Knot removal (The NURBS Book A5.8) on every row of the net across ``direction``: done only if every
+    row, and so the surface, stays within ``tolerance``; a knot that cannot be removed is a 422 with code
+    ``knot_not_removable`` (as for curves)."""
+    return await kernel_call(surface_count(body.surface) * body.times, _remove_surface_knot, body, settings)
+
+
+def _isocurve(body: IsocurveRequest, settings: Settings) -> JSON:
+    surface = surface_from(body.surface, "surface", settings)
+    if body.lengths is not None:
+        check_count("lengths", "lengths", len(body.lengths), settings.max_params)
+    try:
+        curve = surface.isocurve(body.direction, body.t)
+    except GeometryError as exc:
+        raise field_error(exc, None) from None
+    return JSON({"curve": curve_json(curve), **lengths_json(curve, body.start, body.end, body.lengths, body.tolerance)})
+
+
+@router.post(
+    "/v1/surfaces/isocurve",
+    operation_id="surfaceIsocurve",
+    response_model=IsocurveResponse,
+    summary="An iso-parametric curve of a surface and its arc length",
+)
+async def surface_isocurve(body: IsocurveRequest, settings: SettingsDep) -> JSON:
+    """The exact curve where ``direction`` is held at ``t``, its arc length over ``[start, end]`` (adaptive
+    Gauss-Kronrod to ``tolerance``) and, with ``lengths``, the curve parameters where they are reached."""
+    work = surface_count(body.surface) + len(body.lengths or ()) * 15
+    return await kernel_call(work, _isocurve, body, settings)

@@ -10,7 +10,10 @@ from __future__ import annotations
 from math import sqrt
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field
+import numpy as np
+from pydantic import AfterValidator, ConfigDict, Field, model_validator
+
+from geometry.tolerances import MAX_COORDINATE, MAX_WEIGHT, MIN_WEIGHT
 
 from .common import Float, Point, Response, Schema
 
@@ -42,6 +45,14 @@ CUBIC_EXAMPLE: dict[str, Any] = {
     "weights": None,
 }
 
+#: The quarter circle of radius 1 as homogeneous points: (1, 0, 1), (w, w, w), (0, 1, 1) with w = sqrt(1/2).
+HOMOGENEOUS_EXAMPLE: dict[str, Any] = {
+    "type": "bspline_curve",
+    "degree": 2,
+    "knots": [0, 0, 0, 1, 1, 1],
+    "homogeneous_points": [[1, 0, 1], [_S2, _S2, _S2], [0, 1, 1]],
+}
+
 PATCH_EXAMPLE: dict[str, Any] = {
     "type": "bspline_surface",
     "degree_u": 1,
@@ -53,33 +64,141 @@ PATCH_EXAMPLE: dict[str, Any] = {
 }
 
 
+def _weight_last(row: list[float]) -> list[float]:
+    """A homogeneous point's weight (its last number) in the kernel's range, and the point it stands for finite."""
+    weight = row[-1]
+    if not MIN_WEIGHT <= weight <= MAX_WEIGHT:
+        raise ValueError(f"the weight (the last number) must lie in [{MIN_WEIGHT:g}, {MAX_WEIGHT:g}], got {weight!r}")
+    if max(abs(x) for x in row[:-1]) / weight > MAX_COORDINATE:
+        raise ValueError(f"the point (the numbers divided by the weight) exceeds {MAX_COORDINATE:g} in magnitude")
+    return row
+
+
+#: ``(w x, w y[, w z], w)``: a control point times its weight, then the weight (geomdl's ``ctrlptsw``).
+HomogeneousPoint = Annotated[
+    list[Float],
+    Field(min_length=2, description="(w x, w y[, w z], w): a control point times its weight, then the weight."),
+    AfterValidator(_weight_last),
+]
+
+
+def from_homogeneous(rows: Any, ndim: int) -> tuple[list[Any], list[Any]]:
+    """``(control_points, weights)`` as lists from homogeneous rows (validated numbers), ``ndim`` = 2 (curve) or
+    3 (surface net); ragged rows are refused with the index of the first that differs."""
+    try:
+        array = np.asarray(rows, dtype=np.float64)
+    except ValueError:
+        array = None
+    if array is None or array.ndim != ndim:
+        flat = rows if ndim == 2 else [row for line in rows for row in line]
+        width = len(flat[0])
+        if ndim == 3:
+            count = len(rows[0])
+            for i, line in enumerate(rows):
+                if len(line) != count:
+                    raise ValueError(f"homogeneous_points[{i}] has {len(line)} points, homogeneous_points[0] {count}")
+        for k, row in enumerate(flat):
+            if len(row) != width:
+                where = f"[{k}]" if ndim == 2 else f"[{k // len(rows[0])}][{k % len(rows[0])}]"
+                raise ValueError(f"homogeneous_points{where} has {len(row)} numbers, the first point {width}")
+        raise ValueError("homogeneous_points must be a rectangular array")  # pragma: no cover (shapes checked above)
+    weights = array[..., -1]
+    return (array[..., :-1] / weights[..., None]).tolist(), weights.tolist()
+
+
+_ONE_FORM = (
+    "The control points come in one of two forms: control_points (with optional weights), or "
+    "homogeneous_points, each (w x, w y[, w z], w): exactly one of the two."
+)
+
+
 class CurveSchema(Schema):
     """A B-spline or NURBS curve: ``degree``, the full knot vector with repeats, control points, optional weights.
 
     The curve lives on ``[knots[degree], knots[n + 1]]`` for ``n + 1`` control points.
     """
 
-    model_config = ConfigDict(json_schema_extra={"examples": [CUBIC_EXAMPLE, CIRCLE_EXAMPLE]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [CUBIC_EXAMPLE, CIRCLE_EXAMPLE, HOMOGENEOUS_EXAMPLE],
+            "oneOf": [{"required": ["control_points"]}, {"required": ["homogeneous_points"]}],
+        }
+    )
 
     type: Literal["bspline_curve"] = "bspline_curve"
     degree: int = Field(ge=1, le=25, description="Polynomial degree, 1..25 (OpenCascade's limit).")
     knots: list[Float] = Field(min_length=4, description="Non-decreasing, n + degree + 2 values.")
-    control_points: list[Point] = Field(min_length=2, description="(n + 1, dim) points.")
-    weights: list[Float] | None = Field(default=None, description="n + 1 positive weights for NURBS; null otherwise.")
+    # Never None once validated: _one_form fills it from homogeneous_points when that form was sent.
+    control_points: list[Point] = Field(
+        default=None, min_length=2, description="(n + 1, dim) points. " + _ONE_FORM  # type: ignore[arg-type]
+    )
+    weights: list[Float] | None = Field(
+        default=None, description="n + 1 positive weights for NURBS (with control_points); null otherwise."
+    )
+    homogeneous_points: list[HomogeneousPoint] | None = Field(
+        default=None,
+        min_length=2,
+        exclude=True,
+        description="(n + 1, dim + 1): the control points times their weights, the weights last (geomdl's ctrlptsw, "
+        "splipy's and verb's rational form), instead of control_points and weights.",
+    )
+
+    @model_validator(mode="after")
+    def _one_form(self) -> CurveSchema:
+        if self.homogeneous_points is None:
+            if self.control_points is None:
+                raise ValueError("control_points (with optional weights) or homogeneous_points is required")
+            return self
+        if self.control_points is not None or self.weights is not None:
+            given = "control_points" if self.control_points is not None else "weights"
+            raise ValueError(f"give control_points (and weights) or homogeneous_points, not both (got {given} too)")
+        self.control_points, self.weights = from_homogeneous(self.homogeneous_points, 2)
+        self.homogeneous_points = None
+        return self
 
 
 class SurfaceSchema(Schema):
     """A tensor-product B-spline or NURBS surface; ``control_points[i][j]`` goes with u-index i, v-index j."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [PATCH_EXAMPLE]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [PATCH_EXAMPLE],
+            "oneOf": [{"required": ["control_points"]}, {"required": ["homogeneous_points"]}],
+        }
+    )
 
     type: Literal["bspline_surface"] = "bspline_surface"
     degree_u: int = Field(ge=1, le=25)
     degree_v: int = Field(ge=1, le=25)
     knots_u: list[Float] = Field(min_length=4)
     knots_v: list[Float] = Field(min_length=4)
-    control_points: list[list[Point]] = Field(min_length=2, description="(nu, nv, dim) grid.")
-    weights: list[list[Float]] | None = Field(default=None, description="(nu, nv) positive weights, or null.")
+    # Never None once validated (see CurveSchema).
+    control_points: list[list[Point]] = Field(
+        default=None, min_length=2, description="(nu, nv, dim) grid. " + _ONE_FORM  # type: ignore[arg-type]
+    )
+    weights: list[list[Float]] | None = Field(
+        default=None, description="(nu, nv) positive weights (with control_points), or null."
+    )
+    homogeneous_points: list[list[HomogeneousPoint]] | None = Field(
+        default=None,
+        min_length=2,
+        exclude=True,
+        description="(nu, nv, dim + 1): the net times its weights, the weights last, instead of control_points "
+        "and weights.",
+    )
+
+    @model_validator(mode="after")
+    def _one_form(self) -> SurfaceSchema:
+        if self.homogeneous_points is None:
+            if self.control_points is None:
+                raise ValueError("control_points (with optional weights) or homogeneous_points is required")
+            return self
+        if self.control_points is not None or self.weights is not None:
+            given = "control_points" if self.control_points is not None else "weights"
+            raise ValueError(f"give control_points (and weights) or homogeneous_points, not both (got {given} too)")
+        self.control_points, self.weights = from_homogeneous(self.homogeneous_points, 3)
+        self.homogeneous_points = None
+        return self
 
 
 #: ``[r, g, b]`` in [0, 1] or ``"#rrggbb"``.

@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 from pydantic import ConfigDict, Field
 
 from .common import Float, PositiveFloat, Response, Schema, Vector3
-from .geometry import PATCH_EXAMPLE, AnyGeometry, CurveSchema, SurfaceOut, SurfaceSchema
+from .geometry import CUBIC_EXAMPLE, PATCH_EXAMPLE, AnyGeometry, CurveOut, CurveSchema, SurfaceOut, SurfaceSchema
 
 TORUS_PROFILE: dict[str, Any] = {
     "type": "bspline_curve",
@@ -48,6 +48,89 @@ class SurfaceResponse(Response):
     model_config = ConfigDict(json_schema_extra={"examples": [{"surface": PATCH_EXAMPLE}]})
 
     surface: SurfaceOut
+
+
+Direction = Annotated[
+    Literal["u", "v"], Field(description='"u" or "v": the parameter direction the operation works along.')
+]
+
+
+class SurfaceKnotRequest(Schema):
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"surface": PATCH_EXAMPLE, "direction": "u", "t": 0.5, "times": 1}]}
+    )
+
+    surface: SurfaceSchema
+    direction: Direction
+    t: Float = Field(description="Strictly inside that direction's domain.")
+    times: int = Field(
+        default=1, ge=1, le=25, description="How many times; the multiplicity may not exceed the degree."
+    )
+
+
+class RemoveSurfaceKnotRequest(SurfaceKnotRequest):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [{"surface": PATCH_EXAMPLE, "direction": "u", "t": 0.5, "times": 1, "tolerance": 1e-9}]
+        }
+    )
+
+    t: Float = Field(description="An interior knot of that direction.")
+    times: int = Field(default=1, ge=1, le=25, description="How many times to remove it.")
+    tolerance: PositiveFloat = Field(
+        default=1e-9,
+        description="Largest change of shape allowed (model units), on every row of the net; more is refused (422).",
+    )
+
+
+class SplitSurfaceRequest(Schema):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"surface": PATCH_EXAMPLE, "direction": "v", "t": 0.3}]})
+
+    surface: SurfaceSchema
+    direction: Direction
+    t: Float = Field(description="Strictly inside that direction's domain.")
+
+
+class SplitSurfaceResponse(Response):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"surfaces": [PATCH_EXAMPLE, PATCH_EXAMPLE]}]})
+
+    surfaces: list[SurfaceOut] = Field(description="The pieces on [start, t] and [t, end] of direction.")
+
+
+class IsocurveRequest(Schema):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [{"surface": PATCH_EXAMPLE, "direction": "u", "t": 0.5, "lengths": [0.5]}]
+        }
+    )
+
+    surface: SurfaceSchema
+    direction: Direction = Field(
+        description='The direction held fixed: "u" gives v -> S(t, v) (OpenCascade\'s UIso), "v" gives u -> S(u, t).'
+    )
+    t: Float = Field(description="Where it is held, inside that direction's domain.")
+    start: Float | None = Field(default=None, description="Range of the curve to measure (default: its domain).")
+    end: Float | None = None
+    lengths: list[Float] | None = Field(
+        default=None, description="Arc lengths from start: the curve parameters where they are reached."
+    )
+    tolerance: PositiveFloat = Field(default=1e-10, description="Relative accuracy of the lengths, in [1e-14, 1e-3].")
+
+
+class IsocurveResponse(Response):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"curve": CUBIC_EXAMPLE, "length": 1.2, "start": 0.0, "end": 1.0, "parameters": [0.41]}
+            ]
+        }
+    )
+
+    curve: CurveOut = Field(description="The isocurve (exact), on the other direction's knots.")
+    length: float = Field(description="Its arc length from start to end.")
+    start: float
+    end: float
+    parameters: list[float] | None = Field(description="Where each of lengths is reached; null without lengths.")
 
 
 class ParamGrid(Schema):
