@@ -388,12 +388,13 @@ def test_synchronous_routes_run_on_the_workers_and_jump_the_job_queue(cluster: C
         missing = client.get("/v1/models/" + "0" * 64 + "/export/stl")
         assert missing.status_code == 404
         # A kernel model meshed by the kernel's parallel tessellator in a pool process (a process forked from
-        # one that had run a parallel region would be killed by libgomp here).
+        # one that had run a parallel region would be killed by libgomp here). OBJ: a kernel model's GLB and
+        # STL are made in the API process (service/api/kernel_meshes.py), other mesh formats in a worker.
         torus = client.post("/v1/models", json={"name": "torus", "faces": [primitives.torus(5.0, 1.5).to_dict()]})
         assert torus.status_code == 201, torus.text
-        stl = client.get(f"/v1/models/{torus.json()['id']}/export/stl", params={"tolerance": "0.01"})
-        assert stl.status_code == 200, stl.text
-        ring = trimesh.load(io.BytesIO(stl.content), file_type="stl")
+        obj = client.get(f"/v1/models/{torus.json()['id']}/export/obj", params={"tolerance": "0.01"})
+        assert obj.status_code == 200, obj.text
+        ring = trimesh.load(io.BytesIO(obj.content), file_type="obj", force="mesh")
         # A mesh within 0.01 of the surface has a volume within 0.01 x area of the exact 2 pi^2 R r^2.
         assert ring.is_watertight
         assert abs(ring.volume - 2 * math.pi**2 * 5.0 * 1.5**2) <= 0.01 * 4 * math.pi**2 * 5.0 * 1.5

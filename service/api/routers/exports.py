@@ -6,13 +6,15 @@ made of the model digest, the format and the options that format uses
 (``X-Knotwork-Cache: hit``, counted in ``knotwork_export_cache_hits_total``).
 Identical requests that arrive while the first is still exporting wait for
 it instead of exporting again. Exports run in a worker process
-(OpenCascade); JSON meshes of kernel models run in the server's thread pool.
+(OpenCascade); JSON meshes of kernel models, and their GLB and STL files, run in the server's
+thread pool (:mod:`service.api.kernel_meshes`: the kernel's tessellator, no OpenCascade).
 """
 
 from __future__ import annotations
 
 import asyncio
 import re
+from collections.abc import Awaitable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
@@ -24,6 +26,7 @@ from service import repository
 from service.api.deps import RequestIdDep, Services, ServicesDep
 from service.api.errors import APIError, StrictJSONRoute, field_error
 from service.api.inputs import check_mesh_size, check_triangle_budget
+from service.api.kernel_meshes import export_kernel_mesh, made_here
 from service.api.schemas.common import error_responses
 from service.api.schemas.models import ExportFormat, ExportQuery, MeshQuery
 from service.budget import absolute_tolerance
@@ -57,7 +60,11 @@ async def cached_export(
     request_id: str | None,
     kind: str = "geometry",
 ) -> tuple[dict[str, Any], bool]:
-    """The stored export's info (``key``, ``media_type``, ``extension``...), exporting first if needed; and hit?"""
+    """The stored export's info (``key``, ``media_type``, ``extension``...), exporting first if needed; and hit?
+
+    An export just made in this process (:mod:`service.api.kernel_meshes`) also hands over its bytes
+    (``data``), so they are sent without reading the file back.
+    """
     key = repository.export_key(model_id, fmt, normalized, FORMATS[fmt].extensions[0])
     storage = services.storage
     if storage.exists(key) and storage.exists(key + ".json"):
@@ -65,11 +72,14 @@ async def cached_export(
         return dict(get_json(storage, key + ".json")), True
     pending = services.inflight.get(key)
     if pending is None:
-        if FORMATS[fmt].mesh and kind == "geometry":
-            await run_in_threadpool(_check_export_budget, services, model_id, normalized)
-        services.counters.increment("export_cache_misses")
-        pending = asyncio.ensure_future(
-            services.run_task(
+        work: Awaitable[Any]
+        if made_here(kind, fmt, normalized):
+            work = run_in_threadpool(export_kernel_mesh, storage, model_id, fmt, normalized,
+                                     services.settings.max_triangles)
+        else:
+            if FORMATS[fmt].mesh and kind == "geometry":
+                await run_in_threadpool(_check_export_budget, services, model_id, normalized)
+            work = services.run_task(
                 "export",
                 {
                     "model_id": model_id,
@@ -80,7 +90,8 @@ async def cached_export(
                 field_prefix=None,
                 request_id=request_id,
             )
-        )
+        services.counters.increment("export_cache_misses")
+        pending = asyncio.ensure_future(work)
         services.inflight[key] = pending
         pending.add_done_callback(lambda _: services.inflight.pop(key, None))
     else:
@@ -103,18 +114,21 @@ def _check_export_budget(services: Services, model_id: str, normalized: dict[str
     check_triangle_budget(list(model.faces), tolerance, services.settings.max_triangles)
 
 
-def _file(services: Services, key: str, media_type: str, filename: str | None, hit: bool) -> Response:
+def _file(
+    services: Services, key: str, media_type: str, filename: str | None, hit: bool, data: bytes | None = None
+) -> Response:
+    """The stored file at ``key``, or ``data`` when the caller holds its bytes already (just made here)."""
     headers = {
         "X-Knotwork-Cache": "hit" if hit else "miss",
         "Cache-Control": "private, max-age=3600",
         "ETag": '"' + key.rsplit("/", 1)[-1].split(".", 1)[0] + '"',
     }
-    path = services.storage.local_path(key)
+    path = services.storage.local_path(key) if data is None else None
     if path is not None:
         return FileResponse(path, media_type=media_type, filename=filename, headers=headers)
     if filename is not None:
         headers["Content-Disposition"] = f'attachment; filename="{filename}"'
-    return Response(services.storage.get_bytes(key), media_type=media_type, headers=headers)
+    return Response(services.storage.get_bytes(key) if data is None else data, media_type=media_type, headers=headers)
 
 
 def normalized_options(fmt: str, options: dict[str, Any]) -> dict[str, Any]:
@@ -142,7 +156,8 @@ async def export_model(
     meta = require_meta(services.storage, model_id)
     normalized = normalized_options(format, query.options())
     info, hit = await cached_export(services, model_id, format, normalized, request_id, meta["kind"])
-    return _file(services, info["key"], info["media_type"], _filename(meta["name"], info["extension"]), hit)
+    filename = _filename(meta["name"], info["extension"])
+    return _file(services, info["key"], info["media_type"], filename, hit, info.get("data"))
 
 
 def _kernel_mesh(services: Services, model_id: str, tolerance: float, angular_tolerance: float) -> str:
@@ -197,7 +212,8 @@ async def mesh_model(
         options = {"tolerance": query.tolerance, "angular_tolerance": query.angular_tolerance}
         normalized = normalized_options(query.format, options)
         info, hit = await cached_export(services, model_id, query.format, normalized, request_id, meta["kind"])
-        return _file(services, info["key"], info["media_type"], _filename(meta["name"], info["extension"]), hit)
+        filename = _filename(meta["name"], info["extension"])
+        return _file(services, info["key"], info["media_type"], filename, hit, info.get("data"))
     if meta["kind"] == "geometry":
         key = await run_in_threadpool(_kernel_mesh, services, model_id, query.tolerance, query.angular_tolerance)
     else:
