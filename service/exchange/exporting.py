@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from service.budget import budget_of, check_placed_faces, check_triangle_count
+from service.document_reports import document_report, tree_counts
 from service.errors import ExchangeError
 from service.mesh import MeshData, concatenated, from_kernel_mesh, mesh_summary, placed_mesh
 from service.model import Model, scale_of
@@ -36,7 +37,7 @@ from service.occ.sandbox import SandboxError, isolated
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
-from .reports import document_report, model_report, part_report, reoriented_faces, tree_counts
+from .reports import model_report, part_report, reoriented_faces
 
 if TYPE_CHECKING:
     from .formats import ExportOptions, FormatInfo

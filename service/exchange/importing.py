@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from service.document_reports import document_report, parts_report, tree_counts
 from service.errors import ExchangeError
 from service.mesh import MeshData, mesh_summary, weld
 from service.model import Model, ModelError, make_mesh
@@ -27,7 +28,7 @@ from service.occ.sandbox import SandboxError, isolated
 from . import registry
 from .documents import model_from_xdocument
 from .limits import read_time_limit
-from .reports import document_report, empty_report, parts_report, tree_counts
+from .reports import empty_report
 
 if TYPE_CHECKING:
     from .formats import FormatInfo
