@@ -777,6 +777,9 @@ paths:
       tags:
       - models
       summary: A model's summary
+      description: 'The model''s summary and report, and its document: the tree of nodes (local transforms, colours,
+
+        layers, part references) over its parts (each with its own report). No B-rep is read to answer.'
       operationId: getModel
       parameters:
       - name: model_id
@@ -905,7 +908,12 @@ paths:
       tags:
       - exports
       summary: Download a model as STEP, IGES, BREP, STL, glTF...
-      description: The model in ``format``; options that the format does not use are ignored (and do not split the cache).
+      description: 'The model in ``format``; options that the format does not use are ignored (and do not split the cache).
+
+
+        ``node`` exports one sub-assembly or part instance of the document alone, placed where it sits in
+
+        the whole (:meth:`service.model.Model.subtree`); the file is named after the node.'
       operationId: exportModel
       parameters:
       - name: model_id
@@ -1024,6 +1032,19 @@ paths:
           default: knotwork
           title: Mesher
         description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
+      - name: node
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            pattern: ^[A-Za-z0-9_.:-]{1,64}$
+          - type: 'null'
+          description: Export only this node's subtree (a sub-assembly or one part instance), placed where it sits in the
+            whole document; 404 for a node the model does not have.
+          title: Node
+        description: Export only this node's subtree (a sub-assembly or one part instance), placed where it sits in the whole
+          document; 404 for a node the model does not have.
       - name: timestamp
         in: query
         required: false
@@ -1326,6 +1347,12 @@ paths:
                   title: Mesher
                   description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
                   default: knotwork
+                node:
+                  type: string
+                  pattern: ^[A-Za-z0-9_.:-]{1,64}$
+                  title: Node
+                  description: Export only this node's subtree (a sub-assembly or one part instance), placed where it sits
+                    in the whole document; 404 for a node the model does not have.
                 timestamp:
                   type: string
                   maxLength: 40
@@ -4784,8 +4811,10 @@ components:
           - geometry
           - brep
           - mesh
+          - mixed
           title: Kind
-          description: Kernel NURBS geometry, an imported B-rep or an imported mesh.
+          description: 'What the parts hold: kernel NURBS geometry, an imported B-rep among them, imported meshes only, or
+            kernel and mesh parts.'
         faces:
           type: integer
           title: Faces
@@ -4810,7 +4839,31 @@ components:
             face in a closed shell: boundary curves paired exactly), solids, shells, volume (of the closed shells; null when
             none), area, centroid (of the volume, else of the area), bbox ({min, max}: the exact box, tight to 1e-9 of the
             model''s size), warnings; by the kernel''s quadrature, no OpenCascade. An imported model''s: the report of its
-            import.'
+            import. Both are the whole document''s, instance transforms applied (volume scales by s^3, area by s^2, centroids
+            placed and weighted, the box of every instance placed), with nodes and instances counted and parts: each part''s
+            own report.'
+        root:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Root
+          description: The root node's id (null for a model stored before trees).
+        nodes:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/NodeView'
+            type: array
+          - type: 'null'
+          title: Nodes
+          description: The document's nodes, depth first from the root.
+        parts:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/PartView'
+            type: array
+          - type: 'null'
+          title: Parts
+          description: The document's parts, in first-use order.
         links:
           $ref: '#/components/schemas/ModelLinks'
       additionalProperties: false
@@ -4934,6 +4987,67 @@ components:
       - id
       title: NodeSchema
       description: 'A node of a document: an assembly (``children``) or an instance of one part (``part``).'
+    NodeView:
+      properties:
+        id:
+          type: string
+          title: Id
+        name:
+          type: string
+          title: Name
+        transform:
+          items:
+            type: number
+          type: array
+          maxItems: 16
+          minItems: 16
+          title: Transform
+          description: 'The LOCAL placement relative to the parent: a 4x4 matrix, row-major (rigid or uniformly scaled; lengths
+            in mm).'
+        color:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Color
+          description: An instance colour (sRGB in [0, 1]) that overrides the part's.
+        layer:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Layer
+        product:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Product
+          description: An assembly's product name (STEP's PRODUCT), when it has one.
+        children:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Children
+          description: An assembly's child node ids, in order.
+        part:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Part
+          description: The part an instance places.
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - name
+      - transform
+      - color
+      - layer
+      - product
+      title: NodeView
+      description: 'One node of the document''s tree (issue 13): an assembly (``children``) or an instance of a part (``part``).'
     ParamCount:
       properties:
         count:
@@ -5034,6 +5148,57 @@ components:
       - id
       title: PartSchema
       description: 'A part of a document: geometry stored once, placed by every node that refers to it.'
+    PartView:
+      properties:
+        id:
+          type: string
+          title: Id
+        name:
+          type: string
+          title: Name
+        kind:
+          type: string
+          enum:
+          - geometry
+          - brep
+          - mesh
+          title: Kind
+          description: Kernel NURBS, an exact B-rep, or triangles.
+        color:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Color
+        layers:
+          items:
+            type: string
+          type: array
+          title: Layers
+        instances:
+          type: integer
+          title: Instances
+          description: How many nodes place this part.
+        report:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Report
+          description: The part's own report in its own coordinates (valid, volume, area, bbox, centroid, counts).
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - name
+      - kind
+      - color
+      - layers
+      - instances
+      - report
+      title: PartView
+      description: 'One part of the document: stored once, placed by every node that refers to it.'
     PlotStyleSchema:
       properties:
         background:

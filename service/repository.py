@@ -99,6 +99,11 @@ def brep_part_key(model_id: str, sha256: str) -> str:
     return f"{model_prefix(model_id)}/breps/{sha256}.brep"
 
 
+def tree_key(model_id: str) -> str:
+    """The document's tree as ``GET /v1/models/{id}`` shows it (:func:`tree_view`); no geometry in it."""
+    return f"{model_prefix(model_id)}/tree.json"
+
+
 def digest_of(data: bytes) -> str:
     """sha256 hex digest of bytes (a B-rep part's text, as the record names it)."""
     return hashlib.sha256(data).hexdigest()
@@ -109,9 +114,15 @@ def geometry_key(model_id: str) -> str:
     return f"{model_prefix(model_id)}/geometry.json"
 
 
-def export_key(model_id: str, fmt: str, normalized: Mapping[str, Any], extension: str) -> str:
-    """Where the export of a model in ``fmt`` with these (normalized) options is cached; ``extension`` is fmt's."""
-    return f"{model_prefix(model_id)}/exports/{fmt}-{digest(dict(normalized))[:32]}{extension}"
+def export_key(
+    model_id: str, fmt: str, normalized: Mapping[str, Any], extension: str, node: str | None = None
+) -> str:
+    """Where the export of a model in ``fmt`` with these (normalized) options is cached; ``extension`` is fmt's.
+
+    ``node``: the export of that node's subtree alone (:meth:`service.model.Model.subtree`), cached apart.
+    """
+    keyed = dict(normalized) if node is None else {**normalized, "node": node}
+    return f"{model_prefix(model_id)}/exports/{fmt}-{digest(keyed)[:32]}{extension}"
 
 
 def mesh_key(model_id: str, tolerance: float, angular_tolerance: float, relative: bool) -> str:
@@ -159,6 +170,7 @@ def save_model(
         if part.brep is not None:
             storage.put_bytes(brep_part_key(model_id, digest_of(part.brep)), bytes(part.brep))
     put_json(storage, record_key(model_id), body)
+    put_json(storage, tree_key(model_id), tree_view(model, report))
     instances = list(model.instances())
     meta = {
         "id": model_id,
@@ -181,6 +193,51 @@ def save_model(
         meta["triangles"] = sum(triangles)
     put_json(storage, meta_key(model_id), meta)
     return meta
+
+
+def tree_view(model: Model, report: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The document's tree without its geometry: ``root``, ``nodes`` and ``parts`` (the REST form).
+
+    Each node: ``id``, ``name``, ``transform`` (its local placement, 16 numbers row-major), ``color``
+    (an instance colour, else null), ``layer``, ``product`` (an assembly's product name, else null) and
+    ``children`` (node ids) or ``part`` (a part id). Each part: ``id``, ``name``, ``kind``, ``color``,
+    ``layers``, ``instances`` (how many nodes place it) and ``report``, its own report taken from the
+    document's (``report["parts"]``, :func:`service.document_reports.parts_report`), null when absent.
+    """
+    own = {entry.get("id"): entry for entry in (report or {}).get("parts") or () if isinstance(entry, Mapping)}
+    counts = dict.fromkeys((part.id for part in model.parts), 0)
+    for node in model.nodes:
+        if node.part is not None:
+            counts[node.part] += 1
+    nodes = []
+    for node in model.nodes:
+        entry: dict[str, Any] = {
+            "id": node.id, "name": node.name, "transform": [float(x) for x in node.transform.ravel()],
+            "color": None if node.color is None else [float(c) for c in node.color], "layer": node.layer,
+            "product": node.product,
+        }
+        if node.part is not None:
+            entry["part"] = node.part
+        else:
+            entry["children"] = list(node.children)
+        nodes.append(entry)
+    parts = []
+    for part in model.parts:
+        found = own.get(part.id)
+        part_report = None if found is None else {
+            k: v for k, v in found.items() if k not in ("id", "name", "kind", "instances")}
+        parts.append({"id": part.id, "name": part.name, "kind": part.kind,
+                      "color": None if part.color is None else [float(c) for c in part.color],
+                      "layers": list(part.layers), "instances": counts[part.id], "report": part_report})
+    return {"root": model.root, "nodes": nodes, "parts": parts}
+
+
+def load_tree(storage: Storage, model_id: str) -> dict[str, Any] | None:
+    """The stored tree (:func:`tree_view`); None for a model stored before trees were (its GET has none)."""
+    try:
+        return dict(get_json(storage, tree_key(model_id)))
+    except NotFound:
+        return None
 
 
 def model_exists(storage: Storage, model_id: str) -> bool:

@@ -70,21 +70,27 @@ def export(
     format: str,
     options: Mapping[str, Any] | None = None,
     max_triangles: int | None = None,
+    node: str | None = None,
 ) -> dict[str, Any]:
     """Export a stored model; the file lands at :func:`service.repository.export_key` (served from there next time).
+
+    ``node``: export that node's subtree alone (:meth:`service.model.Model.subtree`: placed where it
+    sits in the whole document), cached under its own key.
 
     ``max_triangles`` is the triangle budget of a mesh format (``Settings.max_triangles`` of the node
     that asked; :mod:`service.budget`). It is not part of the cache key: it decides whether the export
     may be made, never what it contains.
     """
     normalized = normalize_options(format, options or {})
-    key = repository.export_key(model_id, format, normalized, FORMATS[format].extensions[0])
+    key = repository.export_key(model_id, format, normalized, FORMATS[format].extensions[0], node)
     sidecar = key + ".json"
     if storage.exists(key) and storage.exists(sidecar):
         progress(1.0, "exported (cached)")
         return {**get_json(storage, sidecar), "cached": True}
     progress(0.55, "loading model")
     model = load_model(storage, model_id)
+    if node is not None:
+        model = model.subtree(node)
     progress(0.6, f"exporting {format}")
     result = export_model(model, format, ExportOptions(**normalized), max_triangles)
     storage.put_bytes(key, result.data)

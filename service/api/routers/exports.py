@@ -33,7 +33,7 @@ from service.exchange import FORMATS, ExchangeError, normalize_options
 from service.mesh import mesh_json
 from service.storage import get_json, put_json
 
-from .models import ModelId, require_meta
+from .models import ModelId, require_meta, require_node
 
 router = APIRouter(
     prefix="/v1/models",
@@ -59,14 +59,16 @@ async def cached_export(
     request_id: str | None,
     kind: str = "geometry",
     single: bool = True,
+    node: str | None = None,
 ) -> tuple[dict[str, Any], bool]:
     """The stored export's info (``key``, ``media_type``, ``extension``...), exporting first if needed; and hit?
 
     An export just made in this process (:mod:`service.api.kernel_meshes`) also hands over its bytes
     (``data``), so they are sent without reading the file back; only one-part kernel documents
     (``single``) are made there, a document of placed parts goes to a worker (each part meshed once).
+    ``node``: the export of that node's subtree alone (cached apart; made in a worker).
     """
-    key = repository.export_key(model_id, fmt, normalized, FORMATS[fmt].extensions[0])
+    key = repository.export_key(model_id, fmt, normalized, FORMATS[fmt].extensions[0], node)
     storage = services.storage
     if storage.exists(key) and storage.exists(key + ".json"):
         services.counters.increment("export_cache_hits")
@@ -74,12 +76,12 @@ async def cached_export(
     pending = services.inflight.get(key)
     if pending is None:
         work: Awaitable[Any]
-        if single and made_here(kind, fmt, normalized):
+        if single and node is None and made_here(kind, fmt, normalized):
             work = run_in_threadpool(export_kernel_mesh, storage, model_id, fmt, normalized,
                                      services.settings.max_triangles)
         else:
             if FORMATS[fmt].mesh and kind == "geometry":
-                await run_in_threadpool(_check_export_budget, services, model_id, normalized)
+                await run_in_threadpool(_check_export_budget, services, model_id, normalized, node)
             work = services.run_task(
                 "export",
                 {
@@ -87,6 +89,7 @@ async def cached_export(
                     "format": fmt,
                     "options": normalized,
                     "max_triangles": services.settings.max_triangles,
+                    **({} if node is None else {"node": node}),
                 },
                 field_prefix=None,
                 request_id=request_id,
@@ -101,13 +104,17 @@ async def cached_export(
     return dict(info), False
 
 
-def _check_export_budget(services: Services, model_id: str, normalized: dict[str, Any]) -> None:
+def _check_export_budget(
+    services: Services, model_id: str, normalized: dict[str, Any], node: str | None = None
+) -> None:
     """Refuse a mesh export of kernel faces that would need more triangles than the budget (before a worker runs).
 
     The worker checks again (with the same :mod:`service.budget`), and counts BRepMesh's output for
     imported B-reps, whose size is not known here.
     """
     model = repository.load_model(services.storage, model_id)
+    if node is not None:
+        model = model.subtree(node)
     check_document_budget(model, float(normalized.get("tolerance", 0.01)), bool(normalized.get("relative")),
                           services.settings.max_triangles)
 
@@ -150,12 +157,19 @@ async def export_model(
     services: ServicesDep,
     request_id: RequestIdDep,
 ) -> Response:
-    """The model in ``format``; options that the format does not use are ignored (and do not split the cache)."""
+    """The model in ``format``; options that the format does not use are ignored (and do not split the cache).
+
+    ``node`` exports one sub-assembly or part instance of the document alone, placed where it sits in
+    the whole (:meth:`service.model.Model.subtree`); the file is named after the node.
+    """
     meta = require_meta(services.storage, model_id)
     normalized = normalized_options(format, query.options())
+    name = meta["name"]
+    if query.node is not None:
+        name = require_node(services.storage, model_id, query.node)["name"]
     info, hit = await cached_export(services, model_id, format, normalized, request_id, meta["kind"],
-                                     meta.get("single", True))
-    filename = _filename(meta["name"], info["extension"])
+                                     meta.get("single", True), query.node)
+    filename = _filename(name, info["extension"])
     return _file(services, info["key"], info["media_type"], filename, hit, info.get("data"))
 
 

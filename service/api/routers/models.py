@@ -32,7 +32,8 @@ def model_links(model_id: str) -> dict[str, str]:
     return {"self": base, "geometry": f"{base}/geometry", "export": f"{base}/export/{{format}}", "mesh": f"{base}/mesh"}
 
 
-def model_view(meta: dict[str, Any]) -> dict[str, Any]:
+def model_view(meta: dict[str, Any], tree: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The model's summary, with its document tree (:func:`service.repository.tree_view`) when stored."""
     return {
         "id": meta["id"],
         "name": meta["name"],
@@ -42,6 +43,9 @@ def model_view(meta: dict[str, Any]) -> dict[str, Any]:
         "color": meta.get("color"),
         "created_at": meta["created_at"],
         "report": meta.get("report", {}),
+        "root": None if tree is None else tree["root"],
+        "nodes": None if tree is None else tree["nodes"],
+        "parts": None if tree is None else tree["parts"],
         "links": model_links(meta["id"]),
     }
 
@@ -51,6 +55,19 @@ def require_meta(storage: Storage, model_id: str) -> dict[str, Any]:
         return repository.load_meta(storage, model_id)
     except NotFound:
         raise APIError(404, "not_found", f"no model {model_id}", "model_id") from None
+
+
+def require_node(storage: Storage, model_id: str, node_id: str) -> dict[str, Any]:
+    """The node ``node_id`` of the model's stored tree; 404 when the model has no such node."""
+    tree = repository.load_tree(storage, model_id)
+    if tree is None:  # a model stored before trees: one node, named n0
+        if node_id == "n0":
+            return {"id": "n0", "name": require_meta(storage, model_id)["name"]}
+    else:
+        for node in tree["nodes"]:
+            if node["id"] == node_id:
+                return dict(node)
+    raise APIError(404, "not_found", f"model {model_id} has no node {node_id!r}", "node")
 
 
 def _control_box(model: Any) -> dict[str, Any]:
@@ -163,12 +180,16 @@ def create_model(body: CreateModelRequest, services: ServicesDep) -> JSON:
     model = model_from(data, prefix or "")
     meta = repository.save_model(services.storage, model, _report(model), {"format": "json"})
     location = f"/v1/models/{meta['id']}"
-    return JSON(model_view(meta), status_code=201, headers={"Location": location})
+    return JSON(model_view(meta, repository.load_tree(services.storage, meta["id"])), status_code=201,
+                headers={"Location": location})
 
 
 @router.get("/{model_id}", operation_id="getModel", response_model=ModelResponse, summary="A model's summary")
 def get_model(model_id: ModelId, services: ServicesDep) -> JSON:
-    return JSON(model_view(require_meta(services.storage, model_id)))
+    """The model's summary and report, and its document: the tree of nodes (local transforms, colours,
+    layers, part references) over its parts (each with its own report). No B-rep is read to answer."""
+    meta = require_meta(services.storage, model_id)
+    return JSON(model_view(meta, repository.load_tree(services.storage, model_id)))
 
 
 @router.get(

@@ -81,6 +81,35 @@ class ModelLinks(Response):
     mesh: str
 
 
+class NodeView(Response):
+    """One node of the document's tree (issue 13): an assembly (``children``) or an instance of a part (``part``)."""
+
+    id: str
+    name: str
+    transform: list[float] = Field(
+        min_length=16, max_length=16,
+        description="The LOCAL placement relative to the parent: a 4x4 matrix, row-major (rigid or uniformly "
+        "scaled; lengths in mm).")
+    color: list[float] | None = Field(description="An instance colour (sRGB in [0, 1]) that overrides the part's.")
+    layer: str | None
+    product: str | None = Field(description="An assembly's product name (STEP's PRODUCT), when it has one.")
+    children: list[str] | None = Field(default=None, description="An assembly's child node ids, in order.")
+    part: str | None = Field(default=None, description="The part an instance places.")
+
+
+class PartView(Response):
+    """One part of the document: stored once, placed by every node that refers to it."""
+
+    id: str
+    name: str
+    kind: Literal["geometry", "brep", "mesh"] = Field(description="Kernel NURBS, an exact B-rep, or triangles.")
+    color: list[float] | None
+    layers: list[str]
+    instances: int = Field(description="How many nodes place this part.")
+    report: dict[str, Any] | None = Field(
+        description="The part's own report in its own coordinates (valid, volume, area, bbox, centroid, counts).")
+
+
 class ModelResponse(Response):
     model_config = ConfigDict(
         extra="forbid",
@@ -121,8 +150,9 @@ class ModelResponse(Response):
 
     id: str = Field(description="sha256 of the model's content: the same geometry always gets the same id.")
     name: str
-    kind: Literal["geometry", "brep", "mesh"] = Field(
-        description="Kernel NURBS geometry, an imported B-rep or an imported mesh."
+    kind: Literal["geometry", "brep", "mesh", "mixed"] = Field(
+        description="What the parts hold: kernel NURBS geometry, an imported B-rep among them, imported meshes "
+        "only, or kernel and mesh parts."
     )
     faces: int
     curves: int
@@ -133,8 +163,13 @@ class ModelResponse(Response):
         "(every face in a closed shell: boundary curves paired exactly), solids, shells, volume (of the closed "
         "shells; null when none), area, centroid (of the volume, else of the area), bbox ({min, max}: the exact "
         "box, tight to 1e-9 of the model's size), warnings; by the kernel's quadrature, no OpenCascade. An "
-        "imported model's: the report of its import."
+        "imported model's: the report of its import. Both are the whole document's, instance transforms applied "
+        "(volume scales by s^3, area by s^2, centroids placed and weighted, the box of every instance placed), "
+        "with nodes and instances counted and parts: each part's own report."
     )
+    root: str | None = Field(default=None, description="The root node's id (null for a model stored before trees).")
+    nodes: list[NodeView] | None = Field(default=None, description="The document's nodes, depth first from the root.")
+    parts: list[PartView] | None = Field(default=None, description="The document's parts, in first-use order.")
     links: ModelLinks
 
 
@@ -157,6 +192,12 @@ class ExportQuery(BaseModel):
     ascii: bool = Field(default=False, description="STL / PLY: text instead of binary.")
     mesher: Mesher = Field(
         default="knotwork", description="Mesh formats: Knotwork's tessellator or OpenCascade's BRepMesh."
+    )
+    node: str | None = Field(
+        default=None,
+        pattern=r"^[A-Za-z0-9_.:-]{1,64}$",
+        description="Export only this node's subtree (a sub-assembly or one part instance), placed where it sits "
+        "in the whole document; 404 for a node the model does not have.",
     )
     timestamp: str | None = Field(
         default=None,
