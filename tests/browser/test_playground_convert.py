@@ -7,7 +7,8 @@ from the WebGL canvas: the selection colour (viewer.js HIGHLIGHT, magenta, used 
 
 The tests of the assembly tree from the API (``TestDocumentTree``) skip while ``GET /v1/models/{id}`` gives no
 ``nodes`` (issue 13's document API); until then the tab builds its tree from the GLB's own node graph, which
-the other tests check.
+the other tests check. The two that need each node's own meshes in the view (``as1_scene``) skip while the GLB
+export holds one flat mesh (the GLB node tree is the mesh-format part of issue 13).
 """
 
 from __future__ import annotations
@@ -150,7 +151,7 @@ def check_download(page: Any, fmt: str, tmp_path: Path) -> tuple[str, bytes]:
         button.click()
     name = download.value.suggested_filename
     path = tmp_path / "downloads" / name
-    path.parent.mkdir(exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     download.value.save_as(path)
     page.wait_for_function("() => document.querySelector(\"[data-testid='convert-download-status']\")"
                            ".textContent.startsWith('Saved')", timeout=SLOW_MS)
@@ -537,6 +538,25 @@ def as1_document(server: Server) -> Iterator[dict[str, Any]]:
     yield model
 
 
+@pytest.fixture(scope="module")
+def as1_scene(server: Server, as1_document: dict[str, Any]) -> None:
+    """Skip a test that needs the GLB to carry the document's node tree (one glTF node per document node).
+
+    The page draws the GLB and finds each node's meshes through the GLB's own node graph
+    (``document.js``: ``alignToGltf``); the GLB writer that places each part's mesh per instance
+    node is the mesh-format scene work of issue 13. Until it is in, the GLB holds one flat mesh and
+    no node of the tree has meshes of its own.
+    """
+    import pygltflib
+
+    response = httpx.get(f"{server.url}/v1/models/{as1_document['id']}/export/glb", timeout=SLOW_MS / 1000)
+    assert response.status_code == 200, response.text
+    gltf = pygltflib.GLTF2().load_from_bytes(response.content)
+    if len(gltf.nodes) < len(as1_document["nodes"]):
+        pytest.skip(f"the GLB export has {len(gltf.nodes)} node(s) for the document's {len(as1_document['nodes'])}: "
+                    "the page cannot tell the nodes' meshes apart until the GLB writes the node tree")
+
+
 class TestDocumentTree:
     """The as1 assembly's tree from the API: 28 named nodes; a node clicked is highlighted and reported."""
 
@@ -547,7 +567,7 @@ class TestDocumentTree:
         assert page.get_by_test_id("convert-tree").get_attribute("data-source") == "api"
         return {node["id"]: node for node in model["nodes"]}
 
-    def test_the_tree_has_the_28_named_nodes(self, page: Any, as1_document: dict[str, Any]) -> None:
+    def test_the_tree_has_the_28_named_nodes(self, page: Any, as1_document: dict[str, Any], as1_scene: None) -> None:
         nodes = self.open_as1(page, as1_document)
         assert len(nodes) == AS1_NODES and count(page, "convert-node") == AS1_NODES
         names = tree_names(page)
@@ -561,7 +581,7 @@ class TestDocumentTree:
             assert item.get_attribute("data-unseen") is None, node["name"]
 
     def test_a_clicked_node_is_highlighted_and_reported(self, page: Any, as1_document: dict[str, Any],
-                                                       tmp_path: Path) -> None:
+                                                       as1_scene: None, tmp_path: Path) -> None:
         nodes = self.open_as1(page, as1_document)
         parts = {part["id"]: part for part in as1_document["parts"]}
         everything = pixels(page)["model"]
