@@ -4371,6 +4371,11 @@ components:
           type: string
           title: Model Id
           description: 'The uploaded file as a model: export it again in other formats.'
+        model_url:
+          type: string
+          title: Model Url
+          description: 'The model: its document tree and reports (GET), the link to export it whole or one node (?node=) in
+            other formats.'
         download_url:
           type: string
           title: Download Url
@@ -4392,6 +4397,7 @@ components:
       type: object
       required:
       - model_id
+      - model_url
       - download_url
       - format
       - media_type
@@ -4403,6 +4409,7 @@ components:
         format: stl
         media_type: model/stl
         model_id: 9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
+        model_url: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
         report:
           export:
             triangles: 12

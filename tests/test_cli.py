@@ -102,6 +102,33 @@ def test_info_and_convert_corpus_file(tmp_path):
     assert json.loads(result.stdout)["mesher"] == "occ"
 
 
+@pytest.mark.skipif(not (CORPUS / "cax-if_as1-oc-214.stp").is_file(), reason="the shared corpus is not present")
+def test_info_prints_the_assembly_tree(tmp_path):
+    """as1: the JSON's tree is XCAF's (28 nodes, 5 parts, each part's own volume); --tree prints one line a node."""
+    from service.occ.xcaf import read_xcaf
+
+    path = CORPUS / "cax-if_as1-oc-214.stp"
+    xcaf = read_xcaf(path.read_bytes(), "step")
+    result = knotwork("info", str(path), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    tree = report["tree"]
+    assert len(tree["nodes"]) == len(xcaf.nodes) == 28 and len(tree["parts"]) == len(xcaf.parts) == 5
+    assert [n["name"] for n in tree["nodes"] if n.get("part")].count("nut_3") == 6
+    assert sum(p["instances"] for p in tree["parts"]) == report["instances"] == 18
+    # The whole is the sum of the placed parts (rigid placements: volumes add up).
+    assert report["volume"] == pytest.approx(sum(p["instances"] * p["report"]["volume"] for p in tree["parts"]),
+                                             rel=1e-12)
+    text = knotwork("info", "--tree", str(path), cwd=tmp_path)
+    assert text.returncode == 0, text.stderr
+    lines = text.stdout.splitlines()
+    assert lines[0] == "cax-if_as1-oc-214: 28 nodes, 18 instances, 5 parts"
+    assert sum(1 for line in lines if "[n" in line) == 28
+    assert "    nut_1 [n2] -> nut (p0) at (-10, -7.5, 185)" in lines
+    assert any(line.startswith("  p0 nut (brep, 8 instances)") for line in lines)
+    assert lines[-1].startswith("document: volume ")
+
+
 def test_bad_inputs_exit_2_with_one_line(workdir):
     (workdir / "empty.step").write_bytes(b"")
     (workdir / "garbage.step").write_bytes(np.random.default_rng(1).integers(0, 256, 4096, np.uint8).tobytes())

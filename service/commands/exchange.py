@@ -49,8 +49,13 @@ def register(subparsers: Any) -> None:
     convert.add_argument("--timestamp", default=None, help="fixed ISO 8601 time stamp for reproducible output")
     convert.set_defaults(handler=convert_command)
 
-    info = subparsers.add_parser("info", help="print a file's report (validity, volume, area, box, ...) as JSON")
+    info = subparsers.add_parser(
+        "info", help="print a file's report (validity, volume, area, box, ...; its document tree under \"tree\") "
+        "as JSON"
+    )
     info.add_argument("file", type=Path, help="kernel JSON or any importable file")
+    info.add_argument("--tree", action="store_true",
+                      help="print the document's tree for people instead: one line per node, with each part's report")
     info.set_defaults(handler=info_command)
 
     verify = subparsers.add_parser(
@@ -178,14 +183,82 @@ def _write_atomically(path: Path, data: bytes) -> None:
 def info_command(args: argparse.Namespace) -> int:
     def work() -> int:
         from service.exchange import format_from_filename, import_model
+        from service.repository import tree_view
 
         fmt = format_from_filename(str(args.file))
         data = _read(args.file)
         result = import_model(data, fmt, name=_file_name(args.file) if fmt != "json" else None)
-        _print_json(result.report)
+        tree = tree_view(result.model, result.report)
+        if args.tree:
+            sys.stdout.write(format_tree(result.model.name, tree, result.report))
+            sys.stdout.flush()
+        else:
+            _print_json({**result.report, "tree": tree})
         return 0
 
     return _run(work)
+
+
+def _measures(report: dict[str, Any] | None) -> str:
+    """``volume 1000 mm3, area 600 mm2`` of a report (what it has of them)."""
+    if not report:
+        return ""
+    shown = []
+    if report.get("volume") is not None:
+        shown.append(f"volume {report['volume']:.6g} mm3")
+    if report.get("area") is not None:
+        shown.append(f"area {report['area']:.6g} mm2")
+    if report.get("valid") is False:
+        shown.append("INVALID")
+    return ", ".join(shown)
+
+
+def format_tree(name: str, tree: dict[str, Any], report: dict[str, Any]) -> str:
+    """The document's tree for people (``knotwork info --tree``): one line per node, then the parts.
+
+    A node line: its name, ``[id]``, what it places (``-> part name (pN)``), its local placement when
+    it is not the identity (``at (x, y, z)``, ``rotated``, ``scaled s``), its colour and layer. Then
+    each part once with its own report, and the whole document's (instance transforms applied).
+    """
+    nodes = {node["id"]: node for node in tree["nodes"]}
+    parts = {part["id"]: part for part in tree["parts"]}
+    lines = [f"{name}: {len(nodes)} nodes, {sum(1 for n in nodes.values() if n.get('part'))} instances, "
+             f"{len(parts)} parts"]
+    stack = [(tree["root"], 0)]
+    while stack:
+        node_id, depth = stack.pop()
+        node = nodes[node_id]
+        text = f"{'  ' * depth}{node['name']} [{node_id}]"
+        if node.get("part") is not None:
+            text += f" -> {parts[node['part']]['name']} ({node['part']})"
+        matrix = [node["transform"][4 * i: 4 * i + 4] for i in range(4)]
+        translation = [row[3] for row in matrix[:3]]
+        linear = [row[:3] for row in matrix[:3]]
+        scale = sum(c * c for c in linear[0]) ** 0.5
+        if any(translation):
+            text += " at ({:.6g}, {:.6g}, {:.6g})".format(*translation)
+        if any(abs(linear[i][j] - (scale if i == j else 0.0)) > 1e-12 for i in range(3) for j in range(3)):
+            text += " rotated"
+        if abs(scale - 1.0) > 1e-12:
+            text += f" scaled {scale:.6g}"
+        if node.get("color") is not None:
+            text += " colour #" + "".join(f"{round(c * 255):02x}" for c in node["color"])
+        if node.get("layer"):
+            text += f" layer {node['layer']}"
+        lines.append(text)
+        stack.extend((child, depth + 1) for child in reversed(node.get("children") or []))
+    lines.append("parts:")
+    for part in tree["parts"]:
+        colour = "" if part["color"] is None else " colour #" + "".join(f"{round(c * 255):02x}" for c in part["color"])
+        measured = _measures(part.get("report"))
+        lines.append(f"  {part['id']} {part['name']} ({part['kind']}, {part['instances']} instance"
+                     f"{'' if part['instances'] == 1 else 's'}){colour}{': ' + measured if measured else ''}")
+    whole = _measures(report)
+    if whole:
+        lines.append(f"document: {whole}")
+    for warning in report.get("warnings") or ():
+        lines.append(f"warning: {warning}")
+    return "\n".join(lines) + "\n"
 
 
 def verify_command(args: argparse.Namespace) -> int:

@@ -138,7 +138,8 @@ def test_as1_tree_is_what_xcaf_reads(client, corpus) -> None:
     assert response.status_code == 202, response.text
     job = wait_for(client, response.json()["job"]["id"])
     assert job["status"] == "succeeded", job
-    model = client.get(f"/v1/models/{job['result']['model_id']}").json()
+    assert job["result"]["model_url"] == f"/v1/models/{job['result']['model_id']}"
+    model = client.get(job["result"]["model_url"]).json()
     xcaf = read_xcaf(data, "step")
     assert len(model["nodes"]) == len(xcaf.nodes) == 28
     assert len(model["parts"]) == len(xcaf.parts)

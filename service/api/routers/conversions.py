@@ -257,6 +257,7 @@ def job_view(job: Job) -> dict[str, Any]:
         exported = job.result["export"]
         result = {
             "model_id": job.result["model_id"],
+            "model_url": f"/v1/models/{job.result['model_id']}",
             "download_url": links["result"],
             "format": exported["format"],
             "media_type": exported["media_type"],

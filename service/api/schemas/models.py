@@ -234,6 +234,7 @@ class JobResult(Response):
             "examples": [
                 {
                     "model_id": "9f" * 32,
+                    "model_url": "/v1/models/" + "9f" * 32,
                     "download_url": "/v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result",
                     "format": "stl",
                     "media_type": "model/stl",
@@ -245,6 +246,8 @@ class JobResult(Response):
     )
 
     model_id: str = Field(description="The uploaded file as a model: export it again in other formats.")
+    model_url: str = Field(description="The model: its document tree and reports (GET), the link to export it "
+                           "whole or one node (?node=) in other formats.")
     download_url: str
     format: str
     media_type: str
