@@ -66,7 +66,10 @@ def export(
     if handler.kind == "model":
         assert handler.write is not None
         written = handler.write(model, options)
-        return written.data, dict(written.report)
+        report = dict(written.report)
+        if written.warnings:
+            report["warnings"] = [*report.get("warnings", ()), *written.warnings]
+        return written.data, report
     try:
         if in_sandbox(model, info.mesh, options):
             prepare_for_fork(info.name)

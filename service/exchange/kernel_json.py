@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from .formats import ExportOptions
 
 
-def model_to_json(model: Model) -> dict[str, Any]:
+def model_to_json(model: Model, warnings: list[str] | None = None) -> dict[str, Any]:
     """The document's JSON (see :mod:`service.model`), each imported B-rep part's faces and free edges as NURBS.
 
     An imported B-rep part gets one NURBS face per B-rep face, in ``TopExp``
@@ -40,7 +40,9 @@ def model_to_json(model: Model) -> dict[str, Any]:
     The trimming curves (holes, non-rectangular outlines) are not represented,
     so these faces are untrimmed patches that cover at least the B-rep face;
     curves are the B-rep's free edges. All B-rep parts are converted in one
-    sandboxed child.
+    sandboxed child. A face that cannot be converted is left out (with its
+    face colour, so the others keep theirs) and named in ``warnings`` (when
+    given); the stored part keeps its exact B-rep face.
     """
     out = model_record(model, "omit")
     breps = [(i, part.brep) for i, part in enumerate(model.parts) if part.brep is not None]
@@ -48,17 +50,26 @@ def model_to_json(model: Model) -> dict[str, Any]:
         from service.occ.sandbox import isolated
 
         converted = isolated(_brep_parts_geometry, [brep for _, brep in breps], what="the NURBS conversion")
-        for (i, _), (faces, curves) in zip(breps, converted):
-            out["parts"][i]["faces"] = faces
-            out["parts"][i]["curves"] = curves
+        for (i, _), (faces, curves, failed) in zip(breps, converted):
+            record = out["parts"][i]
+            kept = [k for k, face in enumerate(faces) if face is not None]
+            colors = record.get("face_colors") or []
+            if colors and len(kept) < len(faces):
+                padded = [*colors, *[None] * (len(faces) - len(colors))]
+                record["face_colors"] = [padded[k] for k in kept] if any(padded[k] for k in kept) else []
+            record["faces"] = [faces[k] for k in kept]
+            record["curves"] = curves
+            if warnings is not None:
+                warnings.extend(f"part {record['id']} ({record['name']}): {text}" for text in failed)
     return out
 
 
-def _brep_parts_geometry(breps: list[bytes]) -> list[tuple[list[dict[str, Any]], list[dict[str, Any]]]]:
-    """In the sandbox: :func:`service.occ.bridge.brep_geometry` of each BREP text."""
-    from service.occ.bridge import brep_geometry
+def _brep_parts_geometry(breps: list[bytes]) -> list[tuple[list[dict[str, Any] | None], list[dict[str, Any]],
+                                                            list[str]]]:
+    """In the sandbox: :func:`service.occ.bridge.brep_geometry_with_warnings` of each BREP text."""
+    from service.occ.bridge import brep_geometry_with_warnings
 
-    return [brep_geometry(brep) for brep in breps]
+    return [brep_geometry_with_warnings(brep) for brep in breps]
 
 
 def read_file(data: bytes, name: str | None = None) -> tuple[Model, dict[str, Any]]:
@@ -107,8 +118,9 @@ def write_file(model: Model, options: ExportOptions) -> Written:
     """The document's JSON (:func:`model_to_json`), compact; the report counts its faces and curves (placed)."""
     from service.occ.sandbox import SandboxError
 
+    warnings: list[str] = []
     try:
-        document = model_to_json(model)
+        document = model_to_json(model, warnings)
     except ModelError as exc:
         raise ExchangeError(exc.message, "model") from None
     except SandboxError as exc:
@@ -116,7 +128,8 @@ def write_file(model: Model, options: ExportOptions) -> Written:
     data = json.dumps(document, separators=(",", ":"), allow_nan=False).encode("utf-8")
     per_part = {p["id"]: (len(p["faces"]), len(p["curves"])) for p in document["parts"]}
     placed = [per_part[instance.part.id] for instance in model.instances()]
-    return Written(data, {"faces": sum(f for f, _ in placed), "curves": sum(c for _, c in placed), "unit": "mm"})
+    return Written(data, {"faces": sum(f for f, _ in placed), "curves": sum(c for _, c in placed), "unit": "mm"},
+                   warnings=tuple(warnings))
 
 
 HANDLERS = {"json": Handler("model", read=read_file, write=write_file)}

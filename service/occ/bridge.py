@@ -48,7 +48,18 @@ from OCP.GeomConvert import GeomConvert
 from OCP.gp import gp_Pnt, gp_Trsf
 from OCP.Precision import Precision
 from OCP.ShapeFix import ShapeFix_Solid
-from OCP.Standard import Standard_Failure
+from OCP.Standard import (
+    Standard_ConstructionError,
+    Standard_DimensionError,
+    Standard_DomainError,
+    Standard_Failure,
+    Standard_NullObject,
+    Standard_NumericError,
+    Standard_OutOfRange,
+    Standard_RangeError,
+    Standard_TypeMismatch,
+)
+from OCP.StdFail import StdFail_NotDone
 from OCP.TColgp import TColgp_Array1OfPnt, TColgp_Array2OfPnt
 from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal, TColStd_Array2OfReal
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_REVERSED, TopAbs_SHELL, TopAbs_SOLID
@@ -67,6 +78,16 @@ if TYPE_CHECKING:
     from service.model import Model, Part
 
 FloatArray = NDArray[np.float64]
+
+
+#: OpenCascade's failures as OCP raises them. OCP makes each ``Standard_*`` exception a plain Python
+#: ``Exception`` subclass, not a subclass of ``Standard_Failure`` (measured with OCP 7.9.3:
+#: ``Standard_DomainError.__mro__`` is ``(Standard_DomainError, Exception, ...)``), so catching
+#: ``Standard_Failure`` alone lets ``Geom_BSplineSurface::Segment``'s domain error through.
+OCC_FAILURES: tuple[type[Exception], ...] = (
+    Standard_Failure, Standard_DomainError, Standard_ConstructionError, Standard_DimensionError, Standard_RangeError,
+    Standard_OutOfRange, Standard_NullObject, Standard_NumericError, Standard_TypeMismatch, StdFail_NotDone,
+)
 
 
 class BridgeError(ValueError):
@@ -264,7 +285,7 @@ def surface_from_occ(
         if spline.IsURational() or spline.IsVRational():
             weights = np.array([[spline.Weight(i, j) for j in range(1, n_v + 1)] for i in range(1, n_u + 1)])
         degrees = spline.UDegree(), spline.VDegree()
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"OpenCascade could not convert the surface to a B-spline: {exc}", "surface") from None
     if bounds is not None:
         # Segmenting a periodic spline may return it one period away from the face's parameters
@@ -303,8 +324,13 @@ def _as_bspline_surface(
         tol = Precision.PConfusion_s()
         if not spline.IsUPeriodic():
             u1, u2 = max(u1, a1), min(u2, a2)
+        else:  # Segment refuses more than one period (Standard_DomainError "Geom_BSplineSurface::Segment"): a
+            # face's bounds widened by its edges' tolerance reach beyond it; one period holds the whole surface
+            u2 = min(u2, u1 + spline.UPeriod())
         if not spline.IsVPeriodic():
             v1, v2 = max(v1, b1), min(v2, b2)
+        else:
+            v2 = min(v2, v1 + spline.VPeriod())
         inside = u1 > a1 + tol or u2 < a2 - tol or v1 > b1 + tol or v2 < b2 - tol
         if (inside or spline.IsUPeriodic() or spline.IsVPeriodic()) and u1 < u2 and v1 < v2:
             spline.Segment(u1, u2, v1, v2)
@@ -604,7 +630,7 @@ def face_to_surface(face: TopoDS_Face) -> BSplineSurface:
         nurbs = TopoDS.Face_s(converted.Shape())
         surface = BRep_Tool.Surface_s(nurbs)
         bounds = BRepTools.UVBounds_s(nurbs)
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"OpenCascade could not convert a face to NURBS: {exc}", "faces") from None
     result = surface_from_occ(surface, bounds)
     if face.Orientation() == TopAbs_REVERSED:
@@ -683,5 +709,38 @@ def brep_geometry(brep: bytes) -> tuple[list[dict[str, Any]], list[dict[str, Any
     Plain dicts, so the result crosses the sandbox's pipe (see
     :func:`service.exchange.kernel_json.model_to_json`, which runs this on imported B-reps).
     """
+    faces, curves, _ = brep_geometry_with_warnings(brep)
+    return [face for face in faces if face is not None], curves
+
+
+def brep_geometry_with_warnings(brep: bytes) -> tuple[list[dict[str, Any] | None], list[dict[str, Any]], list[str]]:
+    """:func:`brep_geometry`, one face at a time: a face that cannot be converted fails alone.
+
+    Returns
+    -------
+    faces : list of dict or None
+        One entry per B-rep face in :func:`iter_faces` order; None for a face that could not be
+        converted (the B-rep part keeps its exact geometry: STEP, IGES and BREP exports write it).
+    curves : list of dict
+    warnings : list of str
+        One per face left out: its index and why.
+    """
+    from geometry import GeometryError
+
     shape = brep_from_bytes(brep)
-    return [f.to_dict() for f in faces_from_shape(shape)], [c.to_dict() for c in curves_from_shape(shape)]
+    faces: list[dict[str, Any] | None] = []
+    warnings: list[str] = []
+    for index, face in enumerate(iter_faces(shape)):
+        try:
+            faces.append(face_to_surface(face).to_dict())
+        except (BridgeError, GeometryError) as exc:
+            faces.append(None)
+            warnings.append(f"face {index} could not be converted to NURBS ({getattr(exc, 'message', exc)}): "
+                            "left out of the JSON; the part keeps its exact B-rep face")
+    failures: tuple[type[Exception], ...] = (BridgeError, GeometryError, *OCC_FAILURES)
+    try:
+        curves = [c.to_dict() for c in curves_from_shape(shape)]
+    except failures as exc:
+        curves = []
+        warnings.append(f"the free edges could not be converted to NURBS ({exc}): left out of the JSON")
+    return faces, curves, warnings

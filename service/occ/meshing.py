@@ -100,9 +100,14 @@ def mesh_shape(
         if reversed_face:
             corners = corners[:, [0, 2, 1]]
         normals = None
+        surface = None
         if triangulation.HasUVNodes():
             uv = np.array([_uv(triangulation.UVNode(i)) for i in range(1, n_nodes + 1)])
-            surface = surface_from_occ(BRep_Tool.Surface_s(face), BRepTools.UVBounds_s(face))
+            try:
+                surface = surface_from_occ(BRep_Tool.Surface_s(face), BRepTools.UVBounds_s(face))
+            except BridgeError:  # one face's surface that does not convert costs its exact normals, not the mesh
+                surface = None
+        if surface is not None:
             normals = surface_normals(surface, uv)
             if reversed_face:
                 normals = -normals
