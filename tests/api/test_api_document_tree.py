@@ -151,6 +151,21 @@ def test_as1_tree_is_what_xcaf_reads(client, corpus) -> None:
         props = GProp_GProps()
         BRepGProp.VolumeProperties_s(xpart.shape, props, 1e-10, True)  # the adaptive form the report uses
         assert part["report"]["volume"] == pytest.approx(props.Mass(), rel=1e-9)
+    # GET never reads a B-rep: with every part's BREP file gone from storage it still answers with the tree.
+    from service import repository
+
+    storage = client.app.state.services.storage
+
+    hashes = {p["brep"] for p in repository.load_record(storage, model["id"])["parts"]}
+    assert len(hashes) == len(model["parts"])  # one BREP per part
+    saved = {h: storage.get_bytes(repository.brep_part_key(model["id"], h)) for h in hashes}
+    for h in hashes:
+        storage.delete(repository.brep_part_key(model["id"], h))
+    try:
+        assert client.get(job["result"]["model_url"]).json()["nodes"] == model["nodes"]
+    finally:
+        for h, data in saved.items():
+            storage.put_bytes(repository.brep_part_key(model["id"], h), data)
     # A leaf exports alone: its STEP file holds one part.
     leaf = next(n for n in model["nodes"] if n.get("part") and n["name"] == "nut_1")
     alone = client.get(f"/v1/models/{model['id']}/export/step?node={leaf['id']}")
