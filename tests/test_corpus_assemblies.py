@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,3 +196,27 @@ def test_3mf_scene_keeps_components_and_build_items(name):
     data = export_model(model, "3mf", ExportOptions(tolerance=0.01)).data
     loaded = trimesh.load(io.BytesIO(data), file_type="3mf")
     assert len(loaded.geometry) == len(model.parts)
+
+
+def test_a_one_part_iges_export_is_the_same_bytes_in_every_process(tmp_path):
+    """Separate processes (other shape addresses) write the same IGES file for a one-part document.
+
+    A STEP part under a top assembly once gave its 406 name entities in either order (OpenCascade's
+    IGESCAFControl_Writer orders them by shape address): 2 of 6 processes differed before the fix.
+    """
+    import subprocess
+    import sys
+
+    source_file = CORPUS / "cube-units_cube-mm.step"
+    if not source_file.is_file():
+        pytest.skip("the corpus cube is not present")
+    outputs = []
+    for k in range(4):
+        target = tmp_path / f"cube{k}.igs"
+        done = subprocess.run([sys.executable, "-m", "service.cli", "convert", str(source_file), str(target),
+                               "--timestamp", "2024-01-01T00:00:00"], capture_output=True, text=True, timeout=300,
+                              env={"PYTHONPATH": str(Path(__file__).resolve().parents[1]), "PATH": "/usr/bin:/bin"})
+        assert done.returncode == 0, done.stderr
+        outputs.append(target.read_bytes())
+    assert all(data == outputs[0] for data in outputs)
+    assert outputs[0].count(b"406,") == 1

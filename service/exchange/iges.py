@@ -80,7 +80,17 @@ def read(data: bytes) -> XDocument:
 
 
 def write_file(built: BuiltShape, parts: Mapping[str, BuiltShape], model: Model, options: ExportOptions) -> Written:
-    """The document as IGES (every instance in place, coloured); the report gets the mode and unit written."""
+    """The document as IGES (every instance in place, coloured); the report gets the mode and unit written.
+
+    A document placing one part once is written as that instance alone (:meth:`Model.subtree`, named
+    like the document): IGES keeps no product structure, and OpenCascade's ``IGESCAFControl_Writer``
+    orders the name entities (406) of an assembly and its part by shape addresses, so two processes
+    would write the same one-part file in two orders. (Assemblies of several parts still get their
+    406 entities in an order that can differ between processes.)
+    """
+    instances = list(model.instances())
+    if len(instances) == 1 and len(model.nodes) > 1:
+        model = model.subtree(instances[0].path[-1]).renamed(model.name)
     data = write_xcaf_file("iges", parts, model, options)
     return Written(data, {"iges_mode": options.iges_mode, "unit": options.unit})
 
