@@ -1390,7 +1390,7 @@ paths:
       tags:
       - conversions
       summary: A job's status
-      description: Status, progress (0..1) and stage while it runs; the result or the error once it ended.
+      description: Status, progress (phase and fraction 0..1) and stage while it runs; the result or the error once it ended.
       operationId: getJob
       parameters:
       - name: job_id
@@ -4048,7 +4048,9 @@ components:
           links:
             result: /v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result
             self: /v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10
-          progress: 0.45
+          progress:
+            fraction: 0.45
+            phase: mesh
           source: step
           stage: exporting stl
           started_at: '2026-12-13T12:00:00.010000+00:00'
@@ -4091,12 +4093,37 @@ components:
           links:
             result: /v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result
             self: /v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10
-          progress: 0.45
+          progress:
+            fraction: 0.45
+            phase: mesh
           source: step
           stage: exporting stl
           started_at: '2026-12-13T12:00:00.010000+00:00'
           status: running
           target: stl
+    JobProgress:
+      properties:
+        phase:
+          type: string
+          title: Phase
+          description: 'The phase the job is in: queued, started, then its task''s own in order (a conversion: read, mesh
+            for a mesh format, write). A job that succeeded stays in its last phase with fraction 1; a job that failed stays
+            in the phase it failed in.'
+          examples:
+          - mesh
+        fraction:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Fraction
+          description: The job's fraction done, over all its phases; it never goes back.
+      additionalProperties: false
+      type: object
+      required:
+      - phase
+      - fraction
+      title: JobProgress
+      description: 'How far a job got: its phase and the job''s fraction done.'
     JobResponse:
       properties:
         id:
@@ -4114,14 +4141,11 @@ components:
           - failed
           title: Status
         progress:
-          type: number
-          maximum: 1.0
-          minimum: 0.0
-          title: Progress
+          $ref: '#/components/schemas/JobProgress'
         stage:
           type: string
           title: Stage
-          description: What the job is doing now.
+          description: What the job is doing now, in words.
         created_at:
           type: string
           title: Created At
@@ -4177,7 +4201,9 @@ components:
         links:
           result: /v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10/result
           self: /v1/jobs/0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10
-        progress: 0.45
+        progress:
+          fraction: 0.45
+          phase: mesh
         source: step
         stage: exporting stl
         started_at: '2026-12-13T12:00:00.010000+00:00'

@@ -34,7 +34,7 @@ def poll(client: httpx.Client, location: str, timeout: float = 300.0) -> tuple[d
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         job = client.get(location).json()
-        seen.append((job["status"], job["progress"]))
+        seen.append((job["status"], job["progress"]["fraction"]))
         if job["status"] in ("succeeded", "failed"):
             return job, seen
         time.sleep(0.1)

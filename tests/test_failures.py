@@ -112,11 +112,14 @@ def test_every_task_error_has_a_row_and_other_exceptions_none() -> None:
         http_failure(ValueError("not an execution error"))
 
 
-def test_progress_is_throttled_but_stages_and_the_end_always_go() -> None:
-    sent: list[tuple[float, str]] = []
-    progress = ThrottledProgress(lambda f, s: sent.append((f, s)), interval=3600.0)
-    progress(0.1, "reading")
+def test_progress_is_throttled_but_stages_phases_and_the_end_always_go() -> None:
+    sent: list[tuple[float, str, str]] = []
+    progress = ThrottledProgress(lambda f, s, p: sent.append((f, s, p)), interval=3600.0)
+    progress(0.1, "reading")  # no phase named yet: the job is "started"
     progress(0.2, "reading")  # same stage, too soon: dropped
-    progress(-1.0, "writing")  # a new stage goes, clamped
-    progress(7.0, "writing")  # the end always goes, clamped
-    assert sent == [(0.1, "reading"), (0.0, "writing"), (1.0, "writing")]
+    progress(0.3, "reading", "read")  # a new phase goes
+    progress(0.4, "reading")  # same stage and phase (kept), too soon: dropped
+    progress(-1.0, "writing")  # a new stage goes, clamped, in the phase it is in
+    progress(7.0, "writing", "write")  # the end always goes, clamped
+    assert sent == [(0.1, "reading", "started"), (0.3, "reading", "read"), (0.0, "writing", "read"),
+                    (1.0, "writing", "write")]

@@ -37,15 +37,23 @@ PRIORITY_JOB = 1
 #: Least time between two progress reports of one task (seconds); stage changes and 100 % always go.
 PROGRESS_INTERVAL = 0.2
 
-#: ``progress(fraction, stage)``.
-ProgressCallback = Callable[[float, str], None]
+#: The phase of a job before a worker took it, and once a worker started it (before its task named one).
+PHASE_QUEUED = "queued"
+PHASE_STARTED = "started"
+#: (The tasks' own phases are :mod:`service.progress`'s.)
+
+#: ``progress(fraction, stage, phase)``: the job's fraction done (0 to 1, never going back), what it is doing
+#: (a sentence) and its phase (:mod:`service.progress`: read, mesh, write...; ``""`` for "the phase it is in").
+ProgressCallback = Callable[[float, str, str], None]
 
 
 class ThrottledProgress:
-    """The ``progress(fraction, stage)`` handed to a task: clamps to [0, 1], passes on at most every ``interval`` s.
+    """The ``progress(fraction, stage="", phase="")`` handed to a task: clamps to [0, 1], passes on at most every
+    ``interval`` s.
 
-    A change of stage and completion (1.0) always go through; ``send`` does the reporting (a pipe message,
-    a job record update).
+    A change of stage or phase and completion (1.0) always go through; ``phase=""`` keeps the current phase
+    (:data:`PHASE_STARTED` until the task names one). ``send(fraction, stage, phase)`` does the reporting (a
+    pipe message, a job record update).
     """
 
     def __init__(self, send: ProgressCallback, interval: float = PROGRESS_INTERVAL) -> None:
@@ -53,14 +61,17 @@ class ThrottledProgress:
         self.interval = interval
         self.last_time = 0.0
         self.last_stage: str | None = None
+        self.phase = PHASE_STARTED
 
-    def __call__(self, fraction: float, stage: str = "") -> None:
+    def __call__(self, fraction: float, stage: str = "", phase: str = "") -> None:
         fraction = min(max(float(fraction), 0.0), 1.0)
         now = time.monotonic()
-        if stage == self.last_stage and fraction < 1.0 and now - self.last_time < self.interval:
+        phase = phase or self.phase
+        if (stage == self.last_stage and phase == self.phase and fraction < 1.0
+                and now - self.last_time < self.interval):
             return
-        self.last_time, self.last_stage = now, stage
-        self.send(fraction, stage)
+        self.last_time, self.last_stage, self.phase = now, stage, phase
+        self.send(fraction, stage, phase)
 
 
 def limit_memory(mib: int) -> None:
@@ -106,7 +117,13 @@ class JobError:
 
 @dataclass(frozen=True)
 class Job:
-    """A snapshot of one job; ``result`` is the task function's return value once it succeeded."""
+    """A snapshot of one job; ``result`` is the task function's return value once it succeeded.
+
+    ``progress`` is the job's fraction done (it never goes back), ``stage`` what it is doing in words and
+    ``phase`` the phase it is in (:data:`PHASE_QUEUED`, :data:`PHASE_STARTED`, then the task's own:
+    read, mesh, write... of :mod:`service.progress`); a job that succeeded keeps its last
+    phase with progress 1.
+    """
 
     id: str
     kind: str
@@ -119,6 +136,7 @@ class Job:
     params: dict[str, Any] = field(default_factory=dict)
     result: dict[str, Any] | None = None
     error: JobError | None = None
+    phase: str = PHASE_QUEUED
 
 
 #: The message of a job the server stopped before it ended.

@@ -2,7 +2,8 @@
 
 Every task is a plain function ``task(storage, progress, **params) -> dict``:
 inputs are storage keys and JSON-able options, outputs are storage keys and
-a JSON-able report, and ``progress(fraction, stage)`` reports how far it got.
+a JSON-able report, and ``progress(fraction, stage, phase)`` reports how far it got
+(:mod:`service.progress`).
 The embedded pool (:mod:`service.execution.embedded`) calls them in its worker
 processes; the Celery workers (:mod:`service.execution.celery`) call the same
 functions with their own storage and a progress callback that updates the
@@ -24,11 +25,10 @@ from service import repository
 from service.exchange import FORMATS, ExportOptions, export_model, import_model, mesh_model, normalize_options
 from service.exchange.kernel_json import model_to_json
 from service.mesh import mesh_json
+from service.progress import PHASE_MESH, PHASE_READ, PHASE_VERIFY, PHASE_WRITE, Progress
 from service.repository import ModelNotFound, UploadMissing, load_model, mesh_key, save_model
 from service.storage import NotFound, Storage, get_json, put_json
 
-#: ``progress(fraction, stage)``: how far a task got (0 to 1) and what it is doing.
-Progress = Callable[[float, str], None]
 #: ``task(storage, progress, **params) -> dict``.
 Task = Callable[..., dict[str, Any]]
 
@@ -46,20 +46,20 @@ def import_upload(
     if storage.exists(record_key):
         record = get_json(storage, record_key)
         if repository.model_exists(storage, record["model_id"]):
-            progress(0.5, "imported (cached)")
+            progress(0.5, "imported (cached)", PHASE_READ)
             return {**record, "cached": True}
-    progress(0.05, "reading")
+    progress(0.05, "reading", PHASE_READ)
     try:
         data = storage.get_bytes(upload_key)
     except NotFound:
         raise UploadMissing(upload_key) from None
-    progress(0.1, f"importing {source}")
+    progress(0.1, f"importing {source}", PHASE_READ)
     result = import_model(data, source, name)
-    progress(0.45, "storing model")
+    progress(0.45, "storing model", PHASE_READ)
     meta = save_model(storage, result.model, result.report, {"upload": upload_key, "format": source})
     record = {"model_id": meta["id"], "report": dict(result.report)}
     put_json(storage, record_key, record)
-    progress(0.5, "imported")
+    progress(0.5, "imported", PHASE_READ)
     return {**record, "cached": False}
 
 
@@ -81,12 +81,14 @@ def export(
     key = repository.export_key(model_id, format, normalized, FORMATS[format].extensions[0])
     sidecar = key + ".json"
     if storage.exists(key) and storage.exists(sidecar):
-        progress(1.0, "exported (cached)")
+        progress(1.0, "exported (cached)", PHASE_WRITE)
         return {**get_json(storage, sidecar), "cached": True}
-    progress(0.55, "loading model")
+    progress(0.55, "loading model", PHASE_READ)
     model = load_model(storage, model_id)
-    progress(0.6, f"exporting {format}")
+    # A mesh format's export is mostly meshing; what it then writes is stored in the write phase.
+    progress(0.6, f"exporting {format}", PHASE_MESH if FORMATS[format].mesh else PHASE_WRITE)
     result = export_model(model, format, ExportOptions(**normalized), max_triangles)
+    progress(0.95, f"storing {format}", PHASE_WRITE)
     storage.put_bytes(key, result.data)
     info = {
         "key": key,
@@ -98,7 +100,7 @@ def export(
         "report": dict(result.report),
     }
     put_json(storage, sidecar, info)
-    progress(1.0, "exported")
+    progress(1.0, "exported", PHASE_WRITE)
     return {**info, "cached": False}
 
 
@@ -150,9 +152,9 @@ def verify(storage: Storage, progress: Progress, geometry: Mapping[str, Any], sa
     """The OpenCascade cross-check report of kernel geometry (``service.verify.verify``)."""
     from service.verify import verify as cross_check
 
-    progress(0.1, "verifying")
+    progress(0.1, "verifying", PHASE_VERIFY)
     report = cross_check(dict(geometry), samples)
-    progress(1.0, "verified")
+    progress(1.0, "verified", PHASE_VERIFY)
     return dict(report)
 
 
@@ -173,7 +175,7 @@ def mesh(
     if storage.exists(key):
         return {"key": key, "cached": True}
     model = load_model(storage, model_id)
-    progress(0.2, "meshing")
+    progress(0.2, "meshing", PHASE_MESH)
     # mesh_model meshes imported B-reps in the sandbox, like every OpenCascade step on imported data.
     data, _ = mesh_model(
         model,
@@ -181,12 +183,13 @@ def mesh(
         max_triangles,
     )
     count = int(np.asarray(data.triangles).shape[0])
+    progress(0.9, "storing the mesh", PHASE_WRITE)
     put_json(
         storage,
         key,
         mesh_json(data.vertices, data.triangles, data.normals, None, data.face_index, data.deviation, data.tolerance),
     )
-    progress(1.0, "meshed")
+    progress(1.0, "meshed", PHASE_WRITE)
     return {"key": key, "triangles": count, "cached": False}
 
 

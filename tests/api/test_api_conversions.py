@@ -15,15 +15,20 @@ CUBE_STEP = "cube-10x10mm_Cube_10x10.stp"
 CUBE_IGES = "cube-10x10mm_Cube_10x10.igs"
 
 
+#: The phases a job shows, in the order it goes through them.
+PHASE_ORDER = ("queued", "started", "read", "mesh", "write")
+
+
 def wait_for(client, job_id: str, timeout: float = 180.0) -> dict:
     deadline = time.monotonic() + timeout
     seen = []
     while time.monotonic() < deadline:
         job = client.get(f"/v1/jobs/{job_id}").json()
-        seen.append((job["status"], job["progress"]))
+        seen.append((job["status"], job["progress"]["fraction"], PHASE_ORDER.index(job["progress"]["phase"])))
         if job["status"] in ("succeeded", "failed"):
-            progress = [p for _, p in seen]
-            assert progress == sorted(progress), "progress never goes back"
+            progress = [(phase, fraction) for _, fraction, phase in seen]
+            assert [f for _, f in progress] == sorted(f for _, f in progress), "progress never goes back"
+            assert [p for p, _ in progress] == sorted(p for p, _ in progress), "phases come in order"
             return job
         time.sleep(0.1)
     raise AssertionError(f"job {job_id} did not finish in {timeout} s: {seen[-5:]}")
@@ -43,7 +48,8 @@ def test_step_to_stl(client, corpus) -> None:
     assert job["status"] in ("queued", "running") and job["source"] == "step" and job["target"] == "stl"
     done = wait_for(client, job["id"])
     assert done["status"] == "succeeded", done
-    assert done["progress"] == 1.0 and done["finished_at"] >= done["created_at"]
+    # A conversion to a mesh format ends in its last phase, all done.
+    assert done["progress"] == {"phase": "write", "fraction": 1.0} and done["finished_at"] >= done["created_at"]
     result = done["result"]
     assert result["download_url"] == f"/v1/jobs/{job['id']}/result" and result["format"] == "stl"
     assert result["report"]["import"]["solids"] == 1

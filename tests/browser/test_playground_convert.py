@@ -235,7 +235,8 @@ def test_as1_progress_view_report_and_every_download(page: Any, server: Server, 
     assert any(t.startswith("queued: waiting for a worker · 0 %") for t in texts), texts
     for answer in answers:
         if answer["status"] == "running":
-            shown = f"{answer['stage']} · {round(answer['progress'] * 100)} %"
+            progress = answer["progress"]
+            shown = f"{progress['phase']}: {answer['stage']} · {round(progress['fraction'] * 100)} %"
             assert any(t.startswith(shown) for t in texts), (shown, texts)
     for phase in ("upload", "convert", "view"):
         assert page.get_by_test_id(f"convert-phase-{phase}").get_attribute("data-state") == "done", phase

@@ -271,7 +271,7 @@ def job_view(job: Job) -> dict[str, Any]:
         "id": job.id,
         "kind": job.kind,
         "status": str(job.status),
-        "progress": round(job.progress, 4),
+        "progress": {"phase": job.phase, "fraction": round(job.progress, 4)},
         "stage": job.stage,
         "created_at": job.created_at,
         "started_at": job.started_at,
@@ -374,7 +374,7 @@ JobIdPath = Annotated[str, PathParam(pattern=JOB_ID, description="The job's UUID
 
 @router.get("/v1/jobs/{job_id}", operation_id="getJob", response_model=JobResponse, summary="A job's status")
 def get_job(job_id: JobIdPath, runner: RunnerDep) -> JSON:
-    """Status, progress (0..1) and stage while it runs; the result or the error once it ended."""
+    """Status, progress (phase and fraction 0..1) and stage while it runs; the result or the error once it ended."""
     job = runner.get(job_id)
     if job is None:
         raise APIError(404, "not_found", f"no job {job_id}", "job_id")

@@ -29,7 +29,7 @@ JOB_EXAMPLE: dict[str, Any] = {
     "id": "0b6f4f0e-8a1c-4c36-9d1e-1d3b5e7f9a10",
     "kind": "convert",
     "status": "running",
-    "progress": 0.45,
+    "progress": {"phase": "mesh", "fraction": 0.45},
     "stage": "exporting stl",
     "created_at": "2026-12-13T12:00:00.000000+00:00",
     "started_at": "2026-12-13T12:00:00.010000+00:00",
@@ -227,6 +227,22 @@ class JobLinks(Response):
     result: str
 
 
+class JobProgress(Response):
+    """How far a job got: its phase and the job's fraction done."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    phase: str = Field(
+        description="The phase the job is in: queued, started, then its task's own in order (a conversion: read, "
+        "mesh for a mesh format, write). A job that succeeded stays in its last phase with fraction 1; a job "
+        "that failed stays in the phase it failed in.",
+        examples=["mesh"],
+    )
+    fraction: float = Field(
+        ge=0, le=1, description="The job's fraction done, over all its phases; it never goes back."
+    )
+
+
 class JobResponse(Response):
     model_config = ConfigDict(
         extra="forbid",
@@ -236,8 +252,8 @@ class JobResponse(Response):
     id: str
     kind: str
     status: Literal["queued", "running", "succeeded", "failed"]
-    progress: float = Field(ge=0, le=1)
-    stage: str = Field(description="What the job is doing now.")
+    progress: JobProgress
+    stage: str = Field(description="What the job is doing now, in words.")
     created_at: str
     started_at: str | None
     finished_at: str | None

@@ -1,7 +1,7 @@
 """Job records of the scale-out backend, kept in Redis so every API node sees every job.
 
 The API node that accepts a job creates its record (``queued``); the Celery
-worker that runs it moves it to ``running``, writes progress and stage as it
+worker that runs it moves it to ``running``, writes progress, stage and phase as it
 goes, and ends it ``succeeded`` (with the result) or ``failed`` (with the
 error). Every change is one Lua script, so a record never shows half an
 update, and a finished job is never reopened: a redelivered message of a
@@ -9,7 +9,7 @@ job that already ended finds it finished and does nothing.
 
 Keys (all under ``knotwork:``)::
 
-    job:<id>            hash: kind, status, progress, stage, created_at, started_at, finished_at,
+    job:<id>            hash: kind, status, progress, stage, phase, created_at, started_at, finished_at,
                         params, result, error (JSON), request_id, attempts, worker, pid, ttl
     jobs:created        sorted set of job ids by creation time (for GET /v1/jobs)
     jobs:status:<s>     one sorted set per status, by creation time (lists by status, counts, the job limit)
@@ -109,14 +109,15 @@ if attempts > 1 then
   redis.call('HSET', key, 'stage', 'restarted (attempt ' .. attempts .. ')')
   redis.call('HINCRBY', prefix .. 'stats', 'redeliveries', 1)
 else
-  redis.call('HSET', key, 'stage', 'running')
+  redis.call('HSET', key, 'stage', 'running', 'phase', 'started')
 end
 move(prefix, id, status, 'running')
 touch(prefix, id, tonumber(redis.call('HGET', key, 'ttl')))
 return attempts
 """
 
-# ARGV: prefix, id, progress, stage. Progress never goes back.
+# ARGV: prefix, id, progress, stage, phase. Progress never goes back; the phase moves with it (a report behind
+# the job's progress, as after a redelivery, changes only the stage).
 _PROGRESS = _PRUNE + """
 local prefix, id = ARGV[1], ARGV[2]
 local key = prefix .. 'job:' .. id
@@ -124,6 +125,7 @@ if redis.call('HGET', key, 'status') ~= 'running' then return 0 end
 local progress = tonumber(ARGV[3])
 local before = tonumber(redis.call('HGET', key, 'progress') or '0')
 if progress > before then redis.call('HSET', key, 'progress', ARGV[3]) end
+if progress >= before and ARGV[5] ~= '' then redis.call('HSET', key, 'phase', ARGV[5]) end
 redis.call('HSET', key, 'stage', ARGV[4])
 touch(prefix, id, tonumber(redis.call('HGET', key, 'ttl')))
 return 1
@@ -265,6 +267,7 @@ class RedisJobStore:
             "status": "queued",
             "progress": "0",
             "stage": "queued",
+            "phase": "queued",
             "created_at": created_at,
             "params": _json(params),
             "request_id": request_id or "",
@@ -284,8 +287,8 @@ class RedisJobStore:
         """A delivery of the job begins: its attempt number, or 0 if the job already ended (or expired)."""
         return int(self._start(args=[PREFIX, job_id, worker, pid, started_at]))
 
-    def progress(self, job_id: str, fraction: float, stage: str) -> None:
-        self._progress(args=[PREFIX, job_id, repr(float(fraction)), str(stage)[:200]])
+    def progress(self, job_id: str, fraction: float, stage: str, phase: str = "") -> None:
+        self._progress(args=[PREFIX, job_id, repr(float(fraction)), str(stage)[:200], str(phase)[:40]])
 
     def succeed(self, job_id: str, result: dict[str, Any], finished_at: str) -> bool:
         return bool(self._finish(args=[PREFIX, job_id, "succeeded", finished_at, _json(result), "", "completed"]))
@@ -322,6 +325,7 @@ class RedisJobStore:
             status=JobStatus(row["status"]),
             progress=float(row.get("progress") or 0.0),
             stage=row.get("stage", ""),
+            phase=row.get("phase") or "queued",
             created_at=row["created_at"],
             started_at=row.get("started_at") or None,
             finished_at=row.get("finished_at") or None,

@@ -81,11 +81,15 @@ def _context(task: Task) -> WorkerContext:
 
 
 def _job_progress(store: RedisJobStore, job_id: str) -> ThrottledProgress:
-    """``progress(fraction, stage)`` of a job: throttled writes to its record (a Redis hiccup is not fatal)."""
+    """``progress(fraction, stage, phase)`` of a job: throttled writes to its record (a Redis hiccup is not fatal).
 
-    def record(fraction: float, stage: str) -> None:
+    The record (``job:<id>`` in Redis, what ``GET /v1/jobs/{id}`` reads) is the job's state; Celery's own task
+    state is not used for jobs, so the record carries the phase beside the fraction and the stage.
+    """
+
+    def record(fraction: float, stage: str, phase: str) -> None:
         try:
-            store.progress(job_id, fraction, stage)
+            store.progress(job_id, fraction, stage, phase)
         except REDIS_DOWN as exc:
             log.warning("could not record the progress of job %s: %s", job_id, exc)
 
@@ -188,7 +192,7 @@ def run_job(
     return None
 
 
-def _hold(store: RedisJobStore, key: str, job_id: str, ttl: float, progress: Callable[[float, str], None]) -> None:
+def _hold(store: RedisJobStore, key: str, job_id: str, ttl: float, progress: Callable[..., None]) -> None:
     """Wait until this job holds the lock on its result key (an identical job may be computing it)."""
     while not store.acquire(key, job_id, ttl):
         progress(0.0, "waiting for an identical job")

@@ -253,7 +253,7 @@ class _Slot:
             if kind == "progress":
                 if task.progress is not None:
                     try:
-                        task.progress(message[2], message[3])
+                        task.progress(message[2], message[3], message[4])
                     except Exception:
                         log.exception("progress callback of task %s failed", task.name)
                 continue
@@ -370,7 +370,7 @@ class WorkerPool:
     ) -> Future[Any]:
         """Queue ``tasks.<name>(storage, progress, **kwargs)``; the future holds its result or a :class:`TaskError`.
 
-        ``progress(fraction, stage)`` and ``on_start()`` are called from the
+        ``progress(fraction, stage, phase)`` and ``on_start()`` are called from the
         pool's supervisor thread (keep them short).
 
         Raises :class:`PoolFull` when the queue is full, :class:`PoolClosed` after :meth:`stop`.

@@ -6,7 +6,7 @@ Messages from the parent are ``(task_id, name, kwargs, request_id)`` or
 ``None`` (exit); messages back are
 
 * ``("ready", info)`` once, after warm-up (``info``: pid, OpenCascade version);
-* ``("progress", task_id, fraction, stage)`` any number of times while a task runs;
+* ``("progress", task_id, fraction, stage, phase)`` any number of times while a task runs;
 * ``("result", task_id, value)`` or ``("error", task_id, reply)``.
 
 ``reply`` is :func:`service.execution.contract.failure_reply`'s: ``kind``
@@ -41,8 +41,8 @@ class WorkerConfig:
     log_level: str = "INFO"
 
 
-def _send_progress(conn: Connection, task_id: str, fraction: float, stage: str) -> None:
-    conn.send(("progress", task_id, fraction, stage))
+def _send_progress(conn: Connection, task_id: str, fraction: float, stage: str, phase: str) -> None:
+    conn.send(("progress", task_id, fraction, stage, phase))
 
 
 def main(conn: Connection, config: WorkerConfig) -> None:

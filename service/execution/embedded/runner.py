@@ -33,6 +33,7 @@ from typing import Any
 
 from ..contract import (
     INTERRUPTED,
+    PHASE_STARTED,
     PRIORITY_JOB,
     Job,
     JobBackendUnavailable,
@@ -60,6 +61,7 @@ CREATE TABLE IF NOT EXISTS jobs (
     status TEXT NOT NULL,
     progress REAL NOT NULL DEFAULT 0,
     stage TEXT NOT NULL DEFAULT '',
+    phase TEXT NOT NULL DEFAULT 'queued',
     created_at TEXT NOT NULL,
     started_at TEXT,
     finished_at TEXT,
@@ -155,6 +157,9 @@ class EmbeddedJobRunner:
         conn.execute("PRAGMA journal_mode=WAL")
         conn.execute("PRAGMA synchronous=NORMAL")
         conn.executescript(_SCHEMA)
+        columns = {row["name"] for row in conn.execute("PRAGMA table_info(jobs)")}
+        if "phase" not in columns:  # a database from before jobs had phases
+            conn.execute("ALTER TABLE jobs ADD COLUMN phase TEXT NOT NULL DEFAULT 'queued'")
         conn.isolation_level = "DEFERRED"
         self._conn = conn
         with self._state:
@@ -266,15 +271,18 @@ class EmbeddedJobRunner:
     def _started(self, job_id: str) -> None:
         with self._db() as db:
             db.execute(
-                "UPDATE jobs SET status='running', stage='running', started_at=? WHERE id=? AND status='queued'",
-                (_now(), job_id),
+                "UPDATE jobs SET status='running', stage='running', phase=?, started_at=? "
+                "WHERE id=? AND status='queued'",
+                (PHASE_STARTED, _now(), job_id),
             )
 
-    def _progress(self, job_id: str, fraction: float, stage: str) -> None:
+    def _progress(self, job_id: str, fraction: float, stage: str, phase: str = "") -> None:
+        # The phase moves with the progress: a report behind the job's progress changes only the stage.
         with self._db() as db:
             db.execute(
-                "UPDATE jobs SET progress=MAX(progress, ?), stage=? WHERE id=? AND status='running'",
-                (float(fraction), str(stage)[:200], job_id),
+                "UPDATE jobs SET phase=CASE WHEN ?1 >= progress AND ?3 != '' THEN ?3 ELSE phase END, "
+                "progress=MAX(progress, ?1), stage=?2 WHERE id=?4 AND status='running'",
+                (float(fraction), str(stage)[:200], str(phase)[:40], job_id),
             )
 
     def _fail(self, job_id: str, error: JobError) -> None:
@@ -324,6 +332,7 @@ class EmbeddedJobRunner:
             status=JobStatus(row["status"]),
             progress=float(row["progress"]),
             stage=row["stage"],
+            phase=row["phase"],
             created_at=row["created_at"],
             started_at=row["started_at"],
             finished_at=row["finished_at"],

@@ -289,10 +289,12 @@ export function setupConvert() {
       const seconds = Math.round((performance.now() - started) / 1000);
       const took = seconds >= 2 ? ` · ${seconds} s` : "";
       if (job.status === "queued") {
-        setPhase("convert", "active", null, `queued: waiting for a worker · ${percent(job.progress)}${took}`);
+        setPhase("convert", "active", null, `queued: waiting for a worker · ${percent(job.progress.fraction)}${took}`);
         statusText.textContent = "Waiting for a worker…";
       } else if (job.status === "running") {
-        setPhase("convert", "active", job.progress, `${job.stage} · ${percent(job.progress)}${took}`);
+        // progress: {phase: read | mesh | write..., fraction: the job's, 0..1}
+        const fraction = job.progress.fraction;
+        setPhase("convert", "active", fraction, `${job.progress.phase}: ${job.stage} · ${percent(fraction)}${took}`);
         statusText.textContent = `Converting: ${job.stage}…`;
       } else {
         return job;
