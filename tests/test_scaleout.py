@@ -457,6 +457,39 @@ def test_identical_jobs_compute_their_result_once(cluster: Cluster) -> None:
     assert len([n for n in storage_exports(cluster.storage_dir, model_id) if n.endswith(".stl")]) == 1
 
 
+#: The phases of a job in the order it goes through them.
+PHASE_ORDER = ("queued", "started", "read", "mesh", "write")
+
+
+def test_job_phases_travel_through_the_redis_record_in_order(cluster: Cluster) -> None:
+    with cluster.client() as client:
+        job = client.post("/v1/_test/jobs", json={"kind": "test_phases", "params": {"steps": 3, "pause": 0.1}})
+        assert job.status_code == 202, job.text
+        first = job.json()["job"]
+        assert first["progress"] == {"phase": "queued", "fraction": 0.0}
+        seen: list[tuple[str, str, float]] = []
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            answer = client.get(f"/v1/jobs/{first['id']}").json()
+            state = (answer["status"], answer["progress"]["phase"], answer["progress"]["fraction"])
+            if not seen or seen[-1] != state:
+                seen.append(state)
+            if answer["status"] in ("succeeded", "failed"):
+                break
+            time.sleep(0.01)
+        # A conversion to a mesh format shows the same on Celery: in order, ending in write with fraction 1.
+        converted = upload(client, "cax-if_as1-oc-214.stp", "glb", tolerance=0.05)
+        done = wait_for(client, converted["id"])
+    assert seen[-1] == ("succeeded", "write", 1.0), seen
+    order = [PHASE_ORDER.index(phase) for _, phase, _ in seen]
+    fractions = [fraction for _, _, fraction in seen]
+    assert order == sorted(order) and fractions == sorted(fractions), seen  # the late read report changed nothing
+    assert {"read", "mesh", "write"} <= {phase for status, phase, _ in seen if status == "running"}, seen
+    assert done["status"] == "succeeded", done
+    assert done["progress"] == {"phase": "write", "fraction": 1.0}
+    assert cluster.store.raw(converted["id"])["phase"] == "write"
+
+
 def test_a_job_whose_pool_process_is_killed_is_redelivered_and_done_once(cluster: Cluster, tmp_path: Path) -> None:
     with cluster.client() as client:
         job = upload(client, "cax-if_as1-oc-214.stp", "stl", tolerance=0.05)

@@ -132,6 +132,64 @@ def test_runner_records_progress_and_failures(pool, tmp_path) -> None:
         runner.stop()
 
 
+#: The phases of a job in the order it goes through them (service.progress and the contract's first two).
+PHASE_ORDER = ("queued", "started", "read", "mesh", "write")
+
+
+def watch(runner, job_id: str, timeout: float = 30.0) -> list:
+    """Every distinct (status, phase, progress) the runner showed of a job until it finished."""
+    seen: list = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        current = runner.get(job_id)
+        state = (current.status, current.phase, current.progress)
+        if not seen or seen[-1] != state:
+            seen.append(state)
+        if current.status.finished:
+            return seen
+        time.sleep(0.005)
+    raise AssertionError(f"job {job_id} did not finish: {seen[-3:]}")
+
+
+def test_runner_records_phases_in_order_and_ends_in_the_last_with_fraction_one(pool, tmp_path) -> None:
+    runner = EmbeddedJobRunner(tmp_path / "jobs.sqlite3", pool, time_limit=10.0, max_queued=4)
+    runner.start()
+    try:
+        job = runner.submit("test_phases", {"steps": 3, "pause": 0.1})
+        assert (job.phase, job.progress) == ("queued", 0.0)
+        seen = watch(runner, job.id)
+    finally:
+        runner.stop()
+    assert seen[-1] == (JobStatus.SUCCEEDED, "write", 1.0), seen
+    order = [PHASE_ORDER.index(phase) for _, phase, _ in seen]
+    fractions = [fraction for _, _, fraction in seen]
+    assert order == sorted(order) and fractions == sorted(fractions), seen  # the late read report changed nothing
+    running = {phase for status, phase, _ in seen if status is JobStatus.RUNNING}
+    assert {"read", "mesh", "write"} <= running, seen  # 0.1 s per report against 5 ms polling
+
+
+def test_runner_adds_the_phase_to_a_database_from_before_phases(pool, tmp_path) -> None:
+    import sqlite3
+
+    database = tmp_path / "old.sqlite3"
+    with sqlite3.connect(database) as db:  # the table as it was, with one finished job
+        db.execute("CREATE TABLE jobs (id TEXT PRIMARY KEY, kind TEXT NOT NULL, status TEXT NOT NULL, "
+                   "progress REAL NOT NULL DEFAULT 0, stage TEXT NOT NULL DEFAULT '', created_at TEXT NOT NULL, "
+                   "started_at TEXT, finished_at TEXT, params TEXT NOT NULL, result TEXT, error TEXT, "
+                   "owner TEXT NOT NULL, request_id TEXT)")
+        db.execute("INSERT INTO jobs (id, kind, status, progress, stage, created_at, params, owner) VALUES "
+                   "('old', 'convert', 'succeeded', 1, 'done', '2026-01-01T00:00:00', '{}', 'gone:1')")
+    runner = EmbeddedJobRunner(database, pool, time_limit=10.0, max_queued=4)
+    runner.start()
+    try:
+        old = runner.get("old")
+        assert (old.status, old.phase, old.progress) == (JobStatus.SUCCEEDED, "queued", 1.0)
+        seen = watch(runner, runner.submit("test_phases", {"steps": 1, "pause": 0.0}).id)
+        assert seen[-1] == (JobStatus.SUCCEEDED, "write", 1.0), seen
+    finally:
+        runner.stop()
+
+
 def test_runner_marks_jobs_of_a_dead_server_interrupted(pool, tmp_path) -> None:
     import json
     import socket

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from service.progress import CONVERSION_PHASES
 from service.storage import Storage
 
 from .functions import Progress, Task
@@ -68,7 +69,24 @@ def hang(storage: Storage, progress: Progress, seconds: float = 60.0) -> dict[st
     return {"slept": seconds}
 
 
+def phases(storage: Storage, progress: Progress, steps: int = 3, pause: float = 0.05) -> dict[str, Any]:
+    """Go through a conversion's phases (read, mesh, write) in ``steps`` reports each, as a conversion reports.
+
+    After the write phase began, one late report of the read phase with a smaller fraction arrives (as
+    from a slow reader): the job's progress and phase must not go back for it.
+    """
+    count = len(CONVERSION_PHASES) * steps
+    for index in range(count):
+        phase = CONVERSION_PHASES[index // steps]
+        progress((index + 1) / count, f"{phase} step {index % steps + 1} of {steps}", phase)
+        if index == 2 * steps:
+            progress(0.1, "a late report", CONVERSION_PHASES[0])
+        time.sleep(pause)
+    return {"phases": list(CONVERSION_PHASES)}
+
+
 TEST_TASKS: Mapping[str, Task] = {
+    "test_phases": phases,
     "test_crash": crash,
     "test_sleep": sleep,
     "test_allocate": allocate,
