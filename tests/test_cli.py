@@ -141,3 +141,53 @@ def test_failed_conversion_leaves_no_file_but_keeps_an_existing_one(workdir):
     before = {p.name for p in workdir.iterdir()}
     assert_bad_input(knotwork("convert", "garbage.stl", "out.stl", cwd=workdir), workdir, before)
     assert (workdir / "out.stl").read_bytes() == b"previous"
+
+
+def run_with_terminal_stderr(*args: str, cwd: Path) -> tuple[int, str, str]:
+    """Run ``knotwork`` with standard error on a pseudo-terminal (as in a shell) and standard output on a pipe."""
+    import os
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        process = subprocess.Popen([sys.executable, "-m", "service.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
+                                   stderr=slave, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+        os.close(slave)
+        slave = -1
+        terminal = bytearray()
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # EIO: the child closed its end
+                break
+            if not chunk:
+                break
+            terminal += chunk
+        out, _ = process.communicate(timeout=600)
+    finally:
+        os.close(master)
+        if slave >= 0:
+            os.close(slave)
+    return process.returncode, out.decode(), terminal.decode(errors="replace")
+
+
+def test_convert_draws_a_progress_bar_by_phase_on_a_terminal_only(tmp_path):
+    source = CORPUS / "cube-10x10mm_Cube_10x10.stp"
+    status, out, terminal = run_with_terminal_stderr("convert", str(source), "cube.stl", cwd=tmp_path)
+    assert status == 0, terminal
+    assert json.loads(out)["format"] == "stl"  # the report on standard output, untouched by the bar
+    redraws = [part.strip() for part in terminal.replace("\r\n", "\n").split("\r") if part.strip()]
+    phases = [part.split()[0] for part in redraws]
+    assert phases == ["read", "mesh", "write", "write"], redraws
+    fractions = [int(part.split("]")[1].split("%")[0]) for part in redraws]
+    assert fractions == sorted(fractions) and fractions[-1] == 100, redraws
+    assert terminal.endswith("\n")  # the line is ended: the shell prompt starts on its own line
+    # Not a terminal: nothing but the report (standard error empty).
+    piped = knotwork("convert", str(source), "again.stl", cwd=tmp_path)
+    assert piped.returncode == 0 and piped.stderr == "" and json.loads(piped.stdout)["format"] == "stl"
+    # A failure on a terminal: the bar's line is ended before the one error line.
+    (tmp_path / "garbage.step").write_bytes(b"\x01" * 100)
+    status, out, terminal = run_with_terminal_stderr("convert", "garbage.step", "out.stl", cwd=tmp_path)
+    assert status == 2 and out == ""
+    last = terminal.replace("\r\n", "\n").rstrip("\n").split("\n")[-1]
+    assert last.startswith("knotwork: error: "), terminal

@@ -6,7 +6,9 @@ hostile file, an unknown extension, an invalid option), after one line
 ``verify`` runs but the cross-check fails, or on an internal error. Reports
 go to standard output as JSON. ``convert`` writes to a temporary file in the
 output's directory and renames it at the end, so a failed conversion leaves
-no partial file behind.
+no partial file behind. On a terminal, ``convert`` draws a progress bar by
+phase (read, mesh, write) on standard error (:mod:`.progress_bar`); when
+standard error is not a terminal it prints nothing extra.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from geometry.errors import GeometryError
+from service.progress import PHASE_MESH, PHASE_READ, PHASE_WRITE
+
+from .progress_bar import ProgressBar
 
 #: Exit status for bad input.
 EXIT_BAD_INPUT = 2
@@ -109,12 +114,17 @@ def _print_json(report: dict[str, Any]) -> None:
     sys.stdout.flush()
 
 
-def _run(work: Any) -> int:
+def _run(work: Any, bar: ProgressBar | None = None) -> int:
+    """``work()``'s exit status; a failure as one line on standard error (after ending ``bar``'s line)."""
     from service.exchange import ExchangeError
     from service.model import ModelError
 
     try:
-        return int(work())
+        try:
+            return int(work())
+        finally:
+            if bar is not None:
+                bar.close()
     except _BadInput as exc:
         return _fail(str(exc))
     except (ExchangeError, ModelError, GeometryError) as exc:
@@ -129,8 +139,10 @@ def _run(work: Any) -> int:
 
 
 def convert_command(args: argparse.Namespace) -> int:
+    bar = ProgressBar(sys.stderr)
+
     def work() -> int:
-        from service.exchange import ExportOptions, export_model, format_from_filename, import_model
+        from service.exchange import FORMATS, ExportOptions, export_model, format_from_filename, import_model
 
         source = format_from_filename(str(args.input))
         target = format_from_filename(str(args.output))
@@ -143,14 +155,20 @@ def convert_command(args: argparse.Namespace) -> int:
         directory = args.output.resolve().parent
         if not directory.is_dir():
             raise _BadInput(f"{args.output}: the directory {directory} does not exist")
+        bar(0.0, f"reading {args.input.name}", PHASE_READ)
         data = _read(args.input)
         imported = import_model(data, source, name=_file_name(args.input) if source != "json" else None)
+        # A mesh format's export is mostly meshing (the fractions: where the time goes on a B-rep).
+        bar(0.4, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
         result = export_model(imported.model, target, options)
+        bar(0.95, f"writing {args.output.name}", PHASE_WRITE)
         _write_atomically(args.output, result.data)
+        bar(1.0, f"wrote {args.output.name}", PHASE_WRITE)
+        bar.close()
         _print_json(result.report)
         return 0
 
-    return _run(work)
+    return _run(work, bar)
 
 
 def _write_atomically(path: Path, data: bytes) -> None:
