@@ -20,7 +20,7 @@ from service.model import Model
 from service.occ.bridge import BridgeError, BuiltShape, shape_from_faces, shape_from_model
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
-from service.occ.sandbox import SandboxError, isolated
+from service.occ.sandbox import SandboxError, in_sandbox, isolated
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
@@ -154,7 +154,9 @@ def make_mesh(
                 raise ExchangeError(
                     f"tolerance {tolerance:.3g} mm is below {MIN_BREPMESH_RTOL:g} of the model's size "
                     f"({diagonal:.3g} mm) for OpenCascade's BRepMesh; use a larger tolerance", "tolerance")
-            return mesh_shape(built.shape, tolerance, options.angular_tolerance, budget), source
+            # In parallel only in a sandbox child: a process forked later would inherit OCCT's pool without threads.
+            parallel = in_sandbox()
+            return mesh_shape(built.shape, tolerance, options.angular_tolerance, budget, parallel), source
         from geometry.tessellate import tessellate_surfaces
 
         try:

@@ -21,7 +21,7 @@ from service.occ.sandbox import SandboxError, isolated
 
 from . import registry
 from .limits import read_time_limit
-from .reports import empty_report
+from .reports import empty_report, remember_brep_report
 
 if TYPE_CHECKING:
     from .formats import FormatInfo
@@ -38,6 +38,7 @@ def _read_cad(data: bytes, fmt: str) -> dict[str, Any]:
     if count(shape, TopAbs_FACE) == 0 and count(shape, TopAbs_EDGE) == 0:
         raise ExchangeError(f"the {fmt.upper()} file contains no faces or edges", "file")
     found["report"] = shape_report(shape)
+    remember_brep_report(found["brep"], found["report"])  # for the export in the same sandbox child
     return found
 
 

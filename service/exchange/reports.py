@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import hashlib
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -26,6 +29,31 @@ def empty_report(fmt: str, name: str) -> dict[str, Any]:
     return report
 
 
+#: How many imported B-reps' reports a process remembers (:func:`remember_brep_report`).
+REMEMBERED_REPORTS = 4
+
+#: :func:`shape_report` of the B-reps read in this process, by the SHA-256 of their BRep bytes, newest last.
+_BREP_REPORTS: OrderedDict[bytes, dict[str, Any]] = OrderedDict()
+
+
+def remember_brep_report(brep: bytes, report: dict[str, Any]) -> None:
+    """Keep the :func:`shape_report` an import made of ``brep`` (the model's BRep bytes) for its export.
+
+    A job reads, meshes and writes in one sandbox child (:mod:`service.tasks`), so the export of the model
+    just read finds its validity, volume and area here instead of checking and integrating the same B-rep
+    again (9 s of BRepCheck and 8 s of adaptive integration on the 1,206-face plate). Same bytes, same shape,
+    same report.
+    """
+    _BREP_REPORTS[hashlib.sha256(brep).digest()] = copy.deepcopy(report)
+    while len(_BREP_REPORTS) > REMEMBERED_REPORTS:
+        _BREP_REPORTS.popitem(last=False)
+
+
+def _remembered_brep_report(brep: bytes) -> dict[str, Any] | None:
+    report = _BREP_REPORTS.get(hashlib.sha256(brep).digest())
+    return None if report is None else copy.deepcopy(report)
+
+
 def model_report(model: Model, built: BuiltShape) -> dict[str, Any]:
     """:func:`shape_report` of a built model; kernel faces are integrated by the kernel.
 
@@ -36,7 +64,10 @@ def model_report(model: Model, built: BuiltShape) -> dict[str, Any]:
     closed model); a model mixing solids with open faces, and imported B-reps (trimmed faces),
     are integrated by OpenCascade.
     """
-    if model.brep is not None or not model.faces:
+    if model.brep is not None:
+        remembered = _remembered_brep_report(model.brep)
+        return remembered if remembered is not None else shape_report(built.shape)
+    if not model.faces:
         return shape_report(built.shape)
     faces = reoriented_faces(model, built)
     properties = [face.mass_properties() for face in faces]

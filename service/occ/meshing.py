@@ -43,7 +43,11 @@ IntArray = NDArray[np.int64]
 
 # -- OpenCascade meshing ---------------------------------------------------------------------
 def mesh_shape(
-    shape: TopoDS_Shape, tolerance: float, angular_tolerance: float, max_triangles: int = MAX_TRIANGLES
+    shape: TopoDS_Shape,
+    tolerance: float,
+    angular_tolerance: float,
+    max_triangles: int = MAX_TRIANGLES,
+    parallel: bool = False,
 ) -> MeshData:
     """Mesh every face with BRepMesh (absolute deflection) and measure the deviation.
 
@@ -58,6 +62,11 @@ def mesh_shape(
     max_triangles : int
         The triangle budget: BRepMesh's triangles are counted face by face, before any array of this
         mesh is built, and more than this raises :class:`service.budget.TriangleBudgetExceeded`.
+    parallel : bool
+        BRepMesh's ``isInParallel``: faces meshed on OpenCascade's thread pool (the same triangles:
+        tests/test_meshing_speed.py). Only where no process will be forked from this one afterwards
+        (a sandbox child, :func:`service.occ.sandbox.in_sandbox`): a child forked after the pool started
+        would inherit a pool without its threads.
 
     Returns
     -------
@@ -67,7 +76,7 @@ def mesh_shape(
     """
     try:
         nurbs = BRepBuilderAPI_NurbsConvert(shape, True).Shape()
-        mesher = BRepMesh_IncrementalMesh(nurbs, tolerance, False, angular_tolerance, False)
+        mesher = BRepMesh_IncrementalMesh(nurbs, tolerance, False, angular_tolerance, bool(parallel))
         if not mesher.IsDone():
             raise BridgeError("OpenCascade's BRepMesh failed on the shape", "file")
     except Standard_Failure as exc:
@@ -93,15 +102,18 @@ def mesh_shape(
             continue
         n_nodes = triangulation.NbNodes()
         n_triangles = triangulation.NbTriangles()
-        transform = location.Transformation()
-        nodes = np.array([_xyz(triangulation.Node(i).Transformed(transform)) for i in range(1, n_nodes + 1)])
+        if location.IsIdentity():  # the usual case: one call per node (a third of the time of three)
+            nodes = np.array([triangulation.Node(i).Coord() for i in range(1, n_nodes + 1)], dtype=np.float64)
+        else:
+            transform = location.Transformation()
+            nodes = np.array([_xyz(triangulation.Node(i).Transformed(transform)) for i in range(1, n_nodes + 1)])
         corners = np.array([triangulation.Triangle(i).Get() for i in range(1, n_triangles + 1)], dtype=np.int64) - 1
         reversed_face = face.Orientation() == TopAbs_REVERSED
         if reversed_face:
             corners = corners[:, [0, 2, 1]]
         normals = None
         if triangulation.HasUVNodes():
-            uv = np.array([_uv(triangulation.UVNode(i)) for i in range(1, n_nodes + 1)])
+            uv = np.array([triangulation.UVNode(i).Coord() for i in range(1, n_nodes + 1)], dtype=np.float64)
             surface = surface_from_occ(BRep_Tool.Surface_s(face), BRepTools.UVBounds_s(face))
             normals = surface_normals(surface, uv)
             if reversed_face:
@@ -181,6 +193,18 @@ def surface_normals(surface: BSplineSurface, uv: FloatArray) -> FloatArray:
     return np.asarray(surface.normal(u, v), dtype=np.float64).reshape(-1, 3)
 
 
+def distinct_edges(triangles: IntArray, n_vertices: int) -> IntArray:
+    """The distinct edges of ``triangles`` ((m, 3) indices below ``n_vertices``) as (k, 2) sorted pairs.
+
+    The same rows in the same (lexicographic) order as ``np.unique(np.sort(edges, axis=1), axis=0)``, found
+    as one int64 key ``a * n_vertices + b`` per edge: a 1-D unique, about 10x faster than the row-wise one.
+    """
+    edges = np.sort(np.concatenate((triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]])), axis=1)
+    count = np.int64(max(int(n_vertices), 1))
+    keys = np.unique(edges[:, 0].astype(np.int64) * count + edges[:, 1].astype(np.int64))
+    return np.stack((keys // count, keys % count), axis=1)
+
+
 def measure_deviation(surface: BSplineSurface, vertices: FloatArray, uv: FloatArray, triangles: IntArray,
                       iterations: int = 5) -> float:
     """Largest distance from the triangles' centroids and edge midpoints to ``surface``.
@@ -205,8 +229,7 @@ def measure_deviation(surface: BSplineSurface, vertices: FloatArray, uv: FloatAr
     if triangles.shape[0] == 0:
         return 0.0
     # centroids, and the midpoint of every distinct edge (each is shared by two triangles)
-    edges = np.sort(np.concatenate((triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]])), axis=1)
-    edges = np.unique(edges, axis=0)
+    edges = distinct_edges(triangles, vertices.shape[0])
     points = np.concatenate((vertices[triangles].mean(axis=1), 0.5 * (vertices[edges[:, 0]] + vertices[edges[:, 1]])))
     params = np.concatenate((uv[triangles].mean(axis=1), 0.5 * (uv[edges[:, 0]] + uv[edges[:, 1]])))
     u, v = _clamp_uv(surface, params[:, 0], params[:, 1])

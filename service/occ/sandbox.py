@@ -11,7 +11,9 @@ serially (see :func:`_prepare_child`). A crash, a timeout or running out of memo
 becomes a :class:`SandboxError`; an exception raised by the work is re-raised
 in the caller as the same ``ValueError`` subclass when it has a ``field``.
 
-Where ``os.fork`` does not exist the work runs in the calling process.
+Where ``os.fork`` does not exist the work runs in the calling process, and so
+does work asked for inside a sandbox child (:func:`in_sandbox`): a job whose
+read, mesh and write run in one child forks once.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import pickle
 import resource
 import select
 import signal
+import struct
 import sys
 import time
 from collections.abc import Callable
@@ -33,6 +36,43 @@ DEFAULT_TIME_LIMIT = 300.0
 
 #: Extra address space (bytes) the child may map beyond what the parent uses.
 DEFAULT_MEMORY_HEADROOM = 4 * 1024**3
+
+
+#: Whether this process is a sandbox child (set in the child right after the fork).
+_IN_CHILD = False
+#: In a child whose caller takes progress reports: the pipe's write end (:func:`report`).
+_REPORT_FD: int | None = None
+
+#: A frame on the child's pipe: kind (``b"P"`` progress, ``b"R"`` the outcome) and payload length, then the pickle.
+_FRAME = struct.Struct("<cQ")
+
+
+def in_sandbox() -> bool:
+    """Whether this process is a child :func:`isolated` forked: nothing is forked from it afterwards, so it may
+    start thread pools (BRepMesh's ``isInParallel``) that a process forked later would inherit broken."""
+    return _IN_CHILD
+
+
+def _enter_child(report_fd: int | None) -> None:
+    global _IN_CHILD, _REPORT_FD
+    _IN_CHILD = True
+    _REPORT_FD = report_fd
+
+
+def _write_frame(fd: int, kind: bytes, payload: bytes) -> None:
+    view = memoryview(_FRAME.pack(kind, len(payload)) + payload)
+    while view:
+        written = os.write(fd, view)
+        view = view[written:]
+
+
+def report(fraction: float, stage: str = "", phase: str = "") -> None:
+    """From work running in a sandbox: pass ``progress(fraction, stage, phase)`` to the caller of :func:`isolated`.
+
+    Does nothing where nobody listens (outside a sandbox, or a caller that gave no ``progress``).
+    """
+    if _REPORT_FD is not None:
+        _write_frame(_REPORT_FD, b"P", pickle.dumps((float(fraction), str(stage), str(phase))))
 
 
 class SandboxError(ValueError):
@@ -84,6 +124,7 @@ def isolated(
     what: str = "OpenCascade",
     time_limit: float = DEFAULT_TIME_LIMIT,
     memory_headroom: int = DEFAULT_MEMORY_HEADROOM,
+    progress: Callable[[float, str, str], None] | None = None,
 ) -> T:
     """``work(*args)`` in a forked child; its result (or error) comes back pickled.
 
@@ -99,13 +140,18 @@ def isolated(
         Seconds before the child is killed.
     memory_headroom : int
         Bytes of address space the child may add to the parent's.
+    progress : callable, optional
+        ``progress(fraction, stage, phase)``, called here for every :func:`report` the work makes in the
+        child, while it runs.
 
     Raises
     ------
     SandboxError
         The child died from a signal, exceeded its limits or returned nothing.
     """
-    if not hasattr(os, "fork"):
+    if not hasattr(os, "fork") or _IN_CHILD:
+        # Already in a sandbox child (one sandbox for a whole job's read, mesh and write): the work runs here,
+        # under the limits of the sandbox it is in, whose caller maps a crash, a timeout or running out of memory.
         return work(*args)
     read_end, write_end = os.pipe()
     limit = _address_space() + memory_headroom
@@ -113,6 +159,7 @@ def isolated(
     sys.stderr.flush()
     pid = os.fork()
     if pid == 0:  # child: runs the work, writes the outcome, exits; never returns into the caller
+        _enter_child(write_end if progress is not None else None)
         os.close(read_end)
         status = 70
         try:
@@ -130,15 +177,13 @@ def isolated(
                                         getattr(exc, "field", None)))
             except Exception as exc:  # any failure on foreign data comes back as a message
                 payload = pickle.dumps(("crash", f"{type(exc).__name__}: {exc}"))
-            view = memoryview(payload)
-            while view:
-                written = os.write(write_end, view)
-                view = view[written:]
+            _write_frame(write_end, b"R", payload)
             status = 0
         finally:
             os._exit(status)
     os.close(write_end)
-    chunks: list[bytes] = []
+    buffer = bytearray()
+    outcome: bytes | None = None
     deadline = time.monotonic() + time_limit
     timed_out = False
     try:
@@ -153,7 +198,20 @@ def isolated(
             chunk = os.read(read_end, 1 << 20)
             if not chunk:
                 break
-            chunks.append(chunk)
+            buffer += chunk
+            while len(buffer) >= _FRAME.size:  # every complete frame: progress passed on, the outcome kept
+                kind, length = _FRAME.unpack_from(buffer)
+                if len(buffer) < _FRAME.size + length:
+                    break
+                payload = bytes(buffer[_FRAME.size:_FRAME.size + length])
+                del buffer[:_FRAME.size + length]
+                if kind == b"R":
+                    outcome = payload
+                elif kind == b"P" and progress is not None:
+                    try:
+                        progress(*pickle.loads(payload))
+                    except Exception:  # noqa: S110 - a report that cannot be passed on never fails the work
+                        pass
     finally:
         os.close(read_end)
         if timed_out:
@@ -171,9 +229,9 @@ def isolated(
         except ValueError:  # a signal number without a name here
             name = str(number)
         raise SandboxError(f"{what} crashed on this file ({name}); the file is malformed or not supported")
-    if not chunks:
+    if outcome is None:
         raise SandboxError(f"{what} failed on this file (exit status {os.WEXITSTATUS(status)})")
-    result = pickle.loads(b"".join(chunks))
+    result = pickle.loads(outcome)
     kind = result[0]
     if kind == "ok":
         return result[1]  # type: ignore[no-any-return]

@@ -22,9 +22,21 @@ from typing import Any
 import numpy as np
 
 from service import repository
-from service.exchange import FORMATS, ExportOptions, export_model, import_model, mesh_model, normalize_options
+from service.errors import ExchangeError
+from service.exchange import (
+    FORMATS,
+    ExportOptions,
+    ExportResult,
+    ImportResult,
+    export_model,
+    import_model,
+    mesh_model,
+    normalize_options,
+)
 from service.exchange.kernel_json import model_to_json
+from service.exchange.limits import read_time_limit
 from service.mesh import mesh_json
+from service.occ.sandbox import DEFAULT_TIME_LIMIT, SandboxError, isolated, report
 from service.progress import PHASE_MESH, PHASE_READ, PHASE_VERIFY, PHASE_WRITE, Progress
 from service.repository import ModelNotFound, UploadMissing, load_model, mesh_key, save_model
 from service.storage import NotFound, Storage, get_json, put_json
@@ -42,25 +54,46 @@ def import_upload(
     storage: Storage, progress: Progress, upload_key: str, source: str, name: str | None = None
 ) -> dict[str, Any]:
     """Import an uploaded file as a model (reused when the same bytes were imported as the same format)."""
+    cached = _cached_import(storage, upload_key, source, name)
+    if cached is not None:
+        progress(0.5, "imported (cached)", PHASE_READ)
+        return {**cached, "cached": True}
+    data = _upload_bytes(storage, progress, upload_key, source)
+    result = import_model(data, source, name)
+    progress(0.45, "storing model", PHASE_READ)
+    record = _store_import(storage, upload_key, source, name, result)
+    progress(0.5, "imported", PHASE_READ)
+    return {**record, "cached": False}
+
+
+def _cached_import(storage: Storage, upload_key: str, source: str, name: str | None) -> dict[str, Any] | None:
+    """The import record of this upload as ``source`` (``{model_id, report}``) while its model exists, else None."""
     record_key = repository.import_record_key(upload_key, source, name)
     if storage.exists(record_key):
         record = get_json(storage, record_key)
         if repository.model_exists(storage, record["model_id"]):
-            progress(0.5, "imported (cached)", PHASE_READ)
-            return {**record, "cached": True}
+            return dict(record)
+    return None
+
+
+def _upload_bytes(storage: Storage, progress: Progress, upload_key: str, source: str) -> bytes:
     progress(0.05, "reading", PHASE_READ)
     try:
         data = storage.get_bytes(upload_key)
     except NotFound:
         raise UploadMissing(upload_key) from None
     progress(0.1, f"importing {source}", PHASE_READ)
-    result = import_model(data, source, name)
-    progress(0.45, "storing model", PHASE_READ)
+    return data
+
+
+def _store_import(
+    storage: Storage, upload_key: str, source: str, name: str | None, result: ImportResult
+) -> dict[str, Any]:
+    """Save an imported model and its import record; the record ``{model_id, report}``."""
     meta = save_model(storage, result.model, result.report, {"upload": upload_key, "format": source})
     record = {"model_id": meta["id"], "report": dict(result.report)}
-    put_json(storage, record_key, record)
-    progress(0.5, "imported", PHASE_READ)
-    return {**record, "cached": False}
+    put_json(storage, repository.import_record_key(upload_key, source, name), record)
+    return record
 
 
 def export(
@@ -89,6 +122,13 @@ def export(
     progress(0.6, f"exporting {format}", PHASE_MESH if FORMATS[format].mesh else PHASE_WRITE)
     result = export_model(model, format, ExportOptions(**normalized), max_triangles)
     progress(0.95, f"storing {format}", PHASE_WRITE)
+    info = _store_export(storage, key, result, normalized)
+    progress(1.0, "exported", PHASE_WRITE)
+    return {**info, "cached": False}
+
+
+def _store_export(storage: Storage, key: str, result: ExportResult, normalized: Mapping[str, Any]) -> dict[str, Any]:
+    """Store an export at ``key`` with its sidecar (``key + ".json"``: what :func:`export` answers)."""
     storage.put_bytes(key, result.data)
     info = {
         "key": key,
@@ -96,12 +136,72 @@ def export(
         "media_type": result.media_type,
         "extension": result.extension,
         "size": len(result.data),
-        "options": normalized,
+        "options": dict(normalized),
         "report": dict(result.report),
     }
-    put_json(storage, sidecar, info)
+    put_json(storage, key + ".json", info)
+    return info
+
+
+def read_mesh_write(
+    data: bytes, source: str, name: str | None, target: str, options: ExportOptions, max_triangles: int | None = None
+) -> tuple[ImportResult, ExportResult]:
+    """Import ``data`` and export the model: what a conversion's one sandbox child runs (the job's, and
+    ``knotwork convert``'s). Each step's own sandbox runs in place there (:func:`service.occ.sandbox.isolated`),
+    the export reuses the import's B-rep report (:func:`service.exchange.reports.remember_brep_report`), and
+    the phases go to the caller through the sandbox's pipe (:func:`service.occ.sandbox.report`)."""
+    imported = import_model(data, source, name)
+    report(0.45, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
+    exported = export_model(imported.model, target, options, max_triangles)
+    report(0.9, f"exported {target}", PHASE_WRITE)
+    return imported, exported
+
+
+def conversion_time_limit(size: int) -> float:
+    """Seconds a conversion's one sandbox child may run on a file of ``size`` bytes: the reader's limit
+    (:func:`service.exchange.limits.read_time_limit`) and the export's (the sandbox's default), as when
+    each step had its own child."""
+    return read_time_limit(size) + DEFAULT_TIME_LIMIT
+
+
+def _convert_in_one_sandbox(
+    storage: Storage,
+    progress: Progress,
+    upload_key: str,
+    source: str,
+    target: str,
+    normalized: Mapping[str, Any],
+    name: str | None,
+    max_triangles: int | None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Read, mesh and write an upload in one forked child (one fork and one hand-back of the model instead of a
+    fork per step); the model, its import record and the export are stored as :func:`import_upload` and
+    :func:`export` store them. Returns what those two return."""
+    from service.exchange.exporting import prepare_for_fork
+
+    data = _upload_bytes(storage, progress, upload_key, source)
+    prepare_for_fork(target)  # what the export loads, loaded once in this process rather than in every child
+    try:
+        imported, exported = isolated(
+            read_mesh_write, data, source, name, target, ExportOptions(**normalized), max_triangles,
+            what=f"the {source.upper()} to {target.upper()} conversion",
+            time_limit=conversion_time_limit(len(data)),
+            progress=progress,
+        )
+    except SandboxError as exc:  # a crash, a timeout or the memory limit of the child: the file is at fault
+        raise ExchangeError(exc.message, "file") from None
+    progress(0.92, "storing model", PHASE_WRITE)
+    record = _store_import(storage, upload_key, source, name, imported)
+    progress(0.95, f"storing {target}", PHASE_WRITE)
+    key = repository.export_key(record["model_id"], target, normalized, FORMATS[target].extensions[0])
+    info = _store_export(storage, key, exported, normalized)
     progress(1.0, "exported", PHASE_WRITE)
-    return {**info, "cached": False}
+    return {**record, "cached": False}, {**info, "cached": False}
+
+
+#: The one source read in the calling process (validated data, never handed to OpenCascade's readers), so its
+#: conversions keep a sandbox only where the export needs one (and the kernel's parallel kernels elsewhere).
+KERNEL_JSON = "json"
 
 
 def convert(
@@ -126,11 +226,20 @@ def convert(
     copy on S3), and ``export.key`` names that copy: the file stays downloadable until the job itself
     goes, whatever happens to the model. A model deleted between the export and the copy is imported
     and exported again once.
+
+    A file not imported before (any source but kernel JSON) is read, meshed and written in one sandbox
+    child (:func:`_convert_in_one_sandbox`), with the same limits and failure mapping as the steps' own;
+    a file imported before reuses its stored model and exports it (in a sandbox of its own if needed).
     """
-    normalize_options(target, options or {})  # refuse bad options before the (slow) import
+    normalized = normalize_options(target, options or {})  # refuse bad options before the (slow) import
     for attempt in (1, 2):
-        imported = import_upload(storage, progress, upload_key, source, name)
-        exported = export(storage, progress, imported["model_id"], target, options, max_triangles)
+        if source != KERNEL_JSON and _cached_import(storage, upload_key, source, name) is None:
+            imported, exported = _convert_in_one_sandbox(
+                storage, progress, upload_key, source, target, normalized, name, max_triangles
+            )
+        else:
+            imported = import_upload(storage, progress, upload_key, source, name)
+            exported = export(storage, progress, imported["model_id"], target, options, max_triangles)
         if result_key is None:
             break
         try:
