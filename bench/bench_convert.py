@@ -8,7 +8,8 @@ peak memory is at most 1.5x, and the GLB is at most 1.2x the size of
 OpenCascade's for the same triangles (compared per triangle, since the two
 meshers do not make the same triangles). Both run as fresh processes, one
 after the other, so each pays its own interpreter start and ``import OCP``
-(about 1 s); times are the best of ``REPEAT`` runs; memory is the largest sum
+(about 1 s); times are the median of ``REPEAT`` runs (this machine is shared: the best run flatters whichever
+side was lucky); memory is the median of each run's largest sum
 of resident set sizes over the process and its children, sampled every 10 ms.
 
 The corpus is ``KNOTWORK_CORPUS`` or ``../shared/corpus`` beside the
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -81,9 +83,9 @@ def run_measured(command: list[str]) -> tuple[float, int, str]:
     return elapsed, peak, out.decode()
 
 
-def best(command: list[str]) -> tuple[float, int, str]:
+def median_run(command: list[str]) -> tuple[float, int, str]:
     runs = [run_measured(command) for _ in range(REPEAT)]
-    return min(r[0] for r in runs), min(r[1] for r in runs), runs[-1][2]
+    return statistics.median(r[0] for r in runs), int(statistics.median(r[1] for r in runs)), runs[-1][2]
 
 
 def bench_file(path: Path, directory: Path) -> tuple[str, ...]:
@@ -91,10 +93,10 @@ def bench_file(path: Path, directory: Path) -> tuple[str, ...]:
 
     ours_path = directory / f"{path.stem}-knotwork.glb"
     peer_path = directory / f"{path.stem}-occ.glb"
-    ours_time, ours_memory, _ = best([sys.executable, "-m", "service.cli", "convert", str(path), str(ours_path),
-                                      "--tolerance", str(TOLERANCE)])
-    peer_time, peer_memory, peer_out = best([sys.executable, "-m", "bench.occ_pipeline", str(path), str(peer_path),
-                                             "--tolerance", str(TOLERANCE)])
+    ours_time, ours_memory, _ = median_run([sys.executable, "-m", "service.cli", "convert", str(path),
+                                            str(ours_path), "--tolerance", str(TOLERANCE)])
+    peer_time, peer_memory, peer_out = median_run([sys.executable, "-m", "bench.occ_pipeline", str(path),
+                                                   str(peer_path), "--tolerance", str(TOLERANCE)])
     ours = glb_summary(str(ours_path))
     peer = json.loads(peer_out.strip().splitlines()[-1])
     per_triangle = (ours["bytes"] / max(ours["triangles"], 1)) / (peer["bytes"] / max(peer["triangles"], 1))
@@ -130,7 +132,7 @@ def main() -> None:
             worst = max(values)
             summary.append(f"{label}: worst {worst:.2f}x (goal <= {goal:g}x: {'met' if worst <= goal else 'MISSED'})")
     print("\n".join(summary))
-    print(f"tolerance {TOLERANCE} mm absolute; best of {REPEAT} whole-process runs each; n/m/mat = GLB nodes/meshes/"
+    print(f"tolerance {TOLERANCE} mm absolute; median of {REPEAT} whole-process runs each; n/m/mat = GLB nodes/meshes/"
           "materials; failures counted as missed")
 
 

@@ -178,7 +178,9 @@ def test_convert_draws_a_progress_bar_by_phase_on_a_terminal_only(tmp_path):
     assert json.loads(out)["format"] == "stl"  # the report on standard output, untouched by the bar
     redraws = [part.strip() for part in terminal.replace("\r\n", "\n").split("\r") if part.strip()]
     phases = [part.split()[0] for part in redraws]
-    assert phases == ["read", "mesh", "write", "write"], redraws
+    assert sorted(set(phases), key=phases.index) == ["read", "mesh", "write"], redraws
+    assert phases == sorted(phases, key=["read", "mesh", "write"].index), redraws  # in order, never back
+    assert any(part.startswith("mesh") and "exporting stl" in part for part in redraws), redraws  # from the child
     fractions = [int(part.split("]")[1].split("%")[0]) for part in redraws]
     assert fractions == sorted(fractions) and fractions[-1] == 100, redraws
     assert terminal.endswith("\n")  # the line is ended: the shell prompt starts on its own line

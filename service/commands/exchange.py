@@ -143,6 +143,7 @@ def convert_command(args: argparse.Namespace) -> int:
 
     def work() -> int:
         from service.exchange import FORMATS, ExportOptions, export_model, format_from_filename, import_model
+        from service.tasks.functions import KERNEL_JSON, conversion_time_limit, read_mesh_write
 
         source = format_from_filename(str(args.input))
         target = format_from_filename(str(args.output))
@@ -157,10 +158,20 @@ def convert_command(args: argparse.Namespace) -> int:
             raise _BadInput(f"{args.output}: the directory {directory} does not exist")
         bar(0.0, f"reading {args.input.name}", PHASE_READ)
         data = _read(args.input)
-        imported = import_model(data, source, name=_file_name(args.input) if source != "json" else None)
-        # A mesh format's export is mostly meshing (the fractions: where the time goes on a B-rep).
-        bar(0.4, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
-        result = export_model(imported.model, target, options)
+        if source == KERNEL_JSON:  # read here (validated data); the export forks where it needs to
+            imported = import_model(data, source)
+            bar(0.45, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
+            result = export_model(imported.model, target, options)
+        else:  # read, mesh and write in one sandbox child, which reports its phases to the bar
+            from service.exchange.exporting import prepare_for_fork
+            from service.occ.sandbox import isolated
+
+            prepare_for_fork(target)
+            _, result = isolated(
+                read_mesh_write, data, source, _file_name(args.input), target, options, None,
+                what=f"the {source.upper()} to {target.upper()} conversion",
+                time_limit=conversion_time_limit(len(data)), progress=bar,
+            )
         bar(0.95, f"writing {args.output.name}", PHASE_WRITE)
         _write_atomically(args.output, result.data)
         bar(1.0, f"wrote {args.output.name}", PHASE_WRITE)
