@@ -36,7 +36,6 @@ from service.exchange import (
 from service.exchange.kernel_json import model_to_json
 from service.exchange.limits import read_time_limit
 from service.mesh import mesh_json
-from service.occ.sandbox import DEFAULT_TIME_LIMIT, SandboxError, isolated, report
 from service.progress import PHASE_MESH, PHASE_READ, PHASE_VERIFY, PHASE_WRITE, Progress
 from service.repository import ModelNotFound, UploadMissing, load_model, mesh_key, save_model
 from service.storage import NotFound, Storage, get_json, put_json
@@ -150,6 +149,8 @@ def read_mesh_write(
     ``knotwork convert``'s). Each step's own sandbox runs in place there (:func:`service.occ.sandbox.isolated`),
     the export reuses the import's B-rep report (:func:`service.exchange.reports.remember_brep_report`), and
     the phases go to the caller through the sandbox's pipe (:func:`service.occ.sandbox.report`)."""
+    from service.occ.sandbox import report
+
     imported = import_model(data, source, name)
     report(0.45, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
     exported = export_model(imported.model, target, options, max_triangles)
@@ -161,6 +162,8 @@ def conversion_time_limit(size: int) -> float:
     """Seconds a conversion's one sandbox child may run on a file of ``size`` bytes: the reader's limit
     (:func:`service.exchange.limits.read_time_limit`) and the export's (the sandbox's default), as when
     each step had its own child."""
+    from service.occ.sandbox import DEFAULT_TIME_LIMIT  # service.occ loads OpenCascade: never in the API process
+
     return read_time_limit(size) + DEFAULT_TIME_LIMIT
 
 
@@ -178,6 +181,7 @@ def _convert_in_one_sandbox(
     fork per step); the model, its import record and the export are stored as :func:`import_upload` and
     :func:`export` store them. Returns what those two return."""
     from service.exchange.exporting import prepare_for_fork
+    from service.occ.sandbox import SandboxError, isolated
 
     data = _upload_bytes(storage, progress, upload_key, source)
     prepare_for_fork(target)  # what the export loads, loaded once in this process rather than in every child
