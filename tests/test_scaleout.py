@@ -478,7 +478,8 @@ def test_job_phases_travel_through_the_redis_record_in_order(cluster: Cluster) -
                 break
             time.sleep(0.01)
         # A conversion to a mesh format shows the same on Celery: in order, ending in write with fraction 1.
-        converted = upload(client, "cax-if_as1-oc-214.stp", "glb", tolerance=0.05)
+        # (A file no other test here converts: the cluster's storage is shared, and an import found there is reused.)
+        converted = upload(client, "cax-if_as1-tu-203.stp", "glb", tolerance=0.05)
         done = wait_for(client, converted["id"])
     assert seen[-1] == ("succeeded", "write", 1.0), seen
     order = [PHASE_ORDER.index(phase) for _, phase, _ in seen]

@@ -231,7 +231,8 @@ def run_sync(
         request_id_var.reset(token)
 
 
-def _no_progress(fraction: float, stage: str = "") -> None:
+def _no_progress(fraction: float, stage: str = "", phase: str = "") -> None:
+    """The ``progress(fraction, stage, phase)`` of a synchronous task: nobody watches it."""
     return None
 
 
