@@ -34,6 +34,7 @@ from service.occ.bridge import placed as placed_shape
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
 from service.occ.sandbox import SandboxError, isolated
+from service.occ.sandbox import in_sandbox as in_sandbox_child
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
@@ -256,7 +257,9 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
             part_tolerance = tolerance / scales[part.id]
             remaining = max(0, budget - used) // counts[part.id]
             if part.brep is not None or options.mesher == "occ":
-                mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
+                # In parallel only in a sandbox child: a process forked later would inherit OCCT's pool without threads.
+                mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining,
+                                  in_sandbox_child())
             else:
                 from geometry.tessellate import tessellate_surfaces
 
