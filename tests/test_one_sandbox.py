@@ -100,8 +100,9 @@ def test_a_crash_in_the_one_sandbox_fails_the_job_with_its_own_error(tmp_path, f
     assert not storage.exists(repository.import_record_key(_upload(storage, deep), "step", None))  # nothing stored
 
 
-def _count_brep_checks(data: bytes, target: str) -> tuple[int, dict, dict]:
-    """In a sandbox child: how often the B-rep is checked and integrated in one conversion, and both reports."""
+def _count_brep_checks(data: bytes, target: str) -> tuple[int, int, dict, dict]:
+    """In a sandbox child: how often a B-rep is checked and integrated in one conversion, the document's number
+    of B-rep parts, and both reports."""
     from service.exchange import ExportOptions, importing, reports
 
     calls: list[int] = []
@@ -114,7 +115,8 @@ def _count_brep_checks(data: bytes, target: str) -> tuple[int, dict, dict]:
     reports.shape_report = counting
     importing.shape_report = counting
     imported, exported = functions.read_mesh_write(data, "step", None, target, ExportOptions(tolerance=0.05))
-    return len(calls), imported.report, exported.report
+    parts = sum(part.brep is not None for part in imported.model.parts)
+    return len(calls), parts, imported.report, exported.report
 
 
 def _export_alone(data: bytes, target: str) -> dict:
@@ -131,8 +133,9 @@ def test_the_export_reuses_the_import_s_brep_report_in_the_same_child(target: st
     from service.occ.sandbox import isolated
 
     data = _corpus_bytes("cax-if_as1-oc-214.stp")
-    checks, imported, exported = isolated(_count_brep_checks, data, target)
-    assert checks == 1  # BRepCheck and the adaptive integration once per conversion, not once per step
+    checks, parts, imported, exported = isolated(_count_brep_checks, data, target)
+    assert parts == 5  # as1: each distinct shape stored once, 18 instances of 5 parts
+    assert checks == parts  # BRepCheck and the adaptive integration once a part per conversion, not once a step
     alone = isolated(_export_alone, data, target)
     for key in ("valid", "volume", "area", "centroid", "bbox", "solids", "shells", "faces", "exact_volume",
                 "exact_area"):

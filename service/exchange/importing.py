@@ -28,7 +28,7 @@ from service.occ.sandbox import SandboxError, isolated
 from . import registry
 from .documents import model_from_xdocument
 from .limits import read_time_limit
-from .reports import empty_report, remember_brep_report
+from .reports import empty_report, remember_brep_reports
 
 if TYPE_CHECKING:
     from .formats import FormatInfo
@@ -48,9 +48,9 @@ def _read_cad(data: bytes, fmt: str) -> dict[str, Any]:
     part_reports = {part_id: shape_report(built.shape) for part_id, built in shapes.items()}
     box = bounding_box(compound_of([placed(shapes[i.part.id], i.transform).shape for i in model.instances()]))
     report = document_report(model, part_reports, box)
-    for part in model.parts:  # the export in the same sandbox child checks and integrates no part again
-        if part.brep is not None and part.id in part_reports:
-            remember_brep_report(part.brep, part_reports[part.id])
+    # The export in the same sandbox child checks and integrates no part again.
+    remember_brep_reports({part.brep: part_reports[part.id] for part in model.parts
+                           if part.brep is not None and part.id in part_reports})
     return {"model": model, "report": report, "parts": parts_report(model, part_reports),
             "unit": document.unit, "schema": document.schema}
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-from collections import OrderedDict
 from collections.abc import Mapping
 from typing import Any
 
@@ -31,24 +30,22 @@ def empty_report(fmt: str, name: str) -> dict[str, Any]:
     return report
 
 
-#: How many imported B-reps' reports a process remembers (:func:`remember_brep_report`).
-REMEMBERED_REPORTS = 4
-
-#: :func:`shape_report` of the B-reps read in this process, by the SHA-256 of their BRep bytes, newest last.
-_BREP_REPORTS: OrderedDict[bytes, dict[str, Any]] = OrderedDict()
+#: :func:`shape_report` of the parts of the last file read in this process, by the SHA-256 of their BRep bytes.
+_BREP_REPORTS: dict[bytes, dict[str, Any]] = {}
 
 
-def remember_brep_report(brep: bytes, report: dict[str, Any]) -> None:
-    """Keep the :func:`shape_report` an import made of ``brep`` (the model's BRep bytes) for its export.
+def remember_brep_reports(reports: Mapping[bytes, Mapping[str, Any]]) -> None:
+    """Keep the :func:`shape_report` an import made of each part's ``brep`` (its BRep bytes) for the export.
 
-    A job reads, meshes and writes in one sandbox child (:mod:`service.tasks`), so the export of the model
-    just read finds its validity, volume and area here instead of checking and integrating the same B-rep
-    again (9 s of BRepCheck and 8 s of adaptive integration on the 1,206-face plate). Same bytes, same shape,
-    same report.
+    A job reads, meshes and writes in one sandbox child (:mod:`service.tasks`), so the export of the document
+    just read finds each part's validity, volume and area here instead of checking and integrating the same
+    B-rep again (9 s of BRepCheck and 8 s of adaptive integration on the 1,206-face plate). Same bytes, same
+    shape, same report. Only the last import's parts are kept (one file per child; the reports are the size
+    of the import's own report).
     """
-    _BREP_REPORTS[hashlib.sha256(brep).digest()] = copy.deepcopy(report)
-    while len(_BREP_REPORTS) > REMEMBERED_REPORTS:
-        _BREP_REPORTS.popitem(last=False)
+    _BREP_REPORTS.clear()
+    for brep, report in reports.items():
+        _BREP_REPORTS[hashlib.sha256(brep).digest()] = copy.deepcopy(dict(report))
 
 
 def _remembered_brep_report(brep: bytes) -> dict[str, Any] | None:

@@ -153,7 +153,7 @@ def read_mesh_write(
 ) -> tuple[ImportResult, ExportResult]:
     """Import ``data`` and export the model: what a conversion's one sandbox child runs (the job's, and
     ``knotwork convert``'s). Each step's own sandbox runs in place there (:func:`service.occ.sandbox.isolated`),
-    the export reuses the import's B-rep report (:func:`service.exchange.reports.remember_brep_report`), and
+    the export reuses the import's B-rep report (:func:`service.exchange.reports.remember_brep_reports`), and
     the phases go to the caller through the sandbox's pipe (:func:`service.occ.sandbox.report`)."""
     from service.occ.sandbox import report
 
