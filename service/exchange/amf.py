@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Model
 
 from .registry import Handler, Written
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
+    from .scene import MeshScene
 
 
 class _Vertex(NamedTuple):
@@ -47,7 +47,8 @@ def write(mesh: MeshData) -> bytes:
     return head + b'<amf unit="millimeter"' + rest
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    mesh = scene.flat
     return Written(write(mesh))
 
 

@@ -37,6 +37,7 @@ from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
 from .reports import document_report, model_report, part_report, reoriented_faces
+from .scene import MeshScene
 
 if TYPE_CHECKING:
     from .formats import ExportOptions, FormatInfo
@@ -248,7 +249,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
             imported = from_kernel_mesh(part.mesh, "imported")
             mesh = MeshData(imported.vertices, imported.triangles, imported.normals, None, None, None, "imported")
             face_counts[part.id] = 1
-        elif part.id in built:
+        elif part.id in built and built[part.id].faces:
             part_tolerance = tolerance / scales[part.id]
             remaining = max(0, budget - used) // counts[part.id]
             if part.brep is not None or options.mesher == "occ":
@@ -265,6 +266,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
                 mesh = from_kernel_mesh(kernel_mesh, "knotwork")
             face_counts[part.id] = len(built[part.id].faces)
         else:
+            # Curves only (a kernel wire part, or an imported wireframe B-rep): nothing to mesh.
             face_counts[part.id] = 0
             continue
         used += counts[part.id] * int(mesh.triangles.shape[0])
@@ -308,12 +310,13 @@ def make_mesh(
 def _export_mesh(
     model: Model, fmt: str, handler: Handler, options: ExportOptions, max_triangles: int | None = None
 ) -> tuple[bytes, dict[str, Any]]:
-    mesh, source = make_mesh(model, options, max_triangles)
+    parts = mesh_parts(model, options, max_triangles)
+    mesh, source = place_meshes(model, parts), parts.source
     if mesh.triangles.shape[0] == 0:
         # Degenerate faces (zero area everywhere) leave no triangle; an empty mesh file helps nobody.
         raise ExchangeError(f"the model's mesh has no triangles (its faces have no area); no {fmt} written", "model")
     assert handler.write is not None
-    written = handler.write(mesh, model, options)
+    written = handler.write(MeshScene(model, parts.meshes, mesh), options)
     shift = written.rounding
     warnings = list(written.warnings)
     report = mesh_summary(mesh)

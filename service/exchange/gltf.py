@@ -1,18 +1,28 @@
-"""glTF 2.0 binary (GLB): one mesh, positions, normals and indices; Y-up.
+"""glTF 2.0 binary (GLB): the document's node tree over one mesh per part; Y-up.
+
+Export (:func:`write_scene`): every node of the document is a glTF node with
+its name and local placement (translation, unit-quaternion rotation, uniform
+scale); each part's vertices are stored once (float32 positions, unit
+normals, ``uint16``/``uint32`` indices shared by all its instances), with one
+primitive per colour it shows (face colours, else the instance's effective
+colour) and one PBR material per distinct colour (glTF colours are linear:
+the sRGB colour is linearised into ``baseColorFactor``). An instance coloured
+unlike its part gets its own glTF mesh over the same accessors (a glTF node
+cannot override a material). The written file passes the Khronos
+glTF-Validator with no error (tests/test_mesh_scene.py).
 
 glTF is Y-up with metres as its nominal unit; CAD is Z-up. The exporter
-rotates by -90 degrees about X, ``(x, y, z) -> (x, z, -y)``, and keeps
-millimetre values (what build123d and cadquery do; viewers scale to fit).
-The importer rotates back, ``(x, y, z) -> (x, -z, y)``. The model color
-becomes the material's ``baseColorFactor`` (glTF colors are linear, so the
-sRGB color is linearised).
+rotates by -90 degrees about X, ``(x, y, z) -> (x, z, -y)``: positions and
+normals by ``R`` (:data:`Z_UP_TO_Y_UP`), each local transform conjugated to
+``R M R^T``, so the placed world coordinates are the rotated CAD ones; it
+keeps millimetre values (what build123d and cadquery do; viewers scale to
+fit). The importer rotates back, ``(x, y, z) -> (x, -z, y)``.
 
 Import reads every triangle primitive of the default scene's node tree with
 node transforms applied (matrix or translation/rotation/scale). Only GLB with
 its embedded binary buffer is read (no external files); Draco and sparse
 accessors are refused with a clear error.
 """
-
 from __future__ import annotations
 
 import json
@@ -21,13 +31,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
-from service.mesh import MeshData, float32_rounding
-from service.model import Color, Model, common_color
+from service.mesh import MeshData, float32_rounding, vertex_normals
+from service.model import IDENTITY, Color, similarity
 
 from .registry import Handler, Written
+from .scene import MeshScene, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -66,51 +78,181 @@ def _pad(chunk: bytes, fill: bytes) -> bytes:
     return chunk + fill * ((4 - len(chunk) % 4) % 4)
 
 
-def write(mesh: MeshData, name: str, color: Color | None = None) -> bytes:
-    """GLB bytes of ``mesh`` (Y-up, float32 positions and normals, uint32 indices)."""
-    positions = (mesh.vertices @ Z_UP_TO_Y_UP.T).astype("<f4")
-    indices = mesh.triangles.astype("<u4").reshape(-1)
-    blobs = [positions.tobytes()]
-    accessors: list[dict[str, Any]] = [{
-        "bufferView": 0, "componentType": 5126, "count": int(positions.shape[0]), "type": "VEC3",
-        "min": positions.min(axis=0).astype(float).tolist(), "max": positions.max(axis=0).astype(float).tolist(),
-    }]
-    attributes = {"POSITION": 0}
-    if mesh.normals is not None:
-        normals = (mesh.normals @ Z_UP_TO_Y_UP.T).astype("<f4")
-        blobs.append(normals.tobytes())
-        accessors.append({"bufferView": 1, "componentType": 5126, "count": int(normals.shape[0]), "type": "VEC3"})
-        attributes["NORMAL"] = 1
-    blobs.append(indices.tobytes())
-    accessors.append({"bufferView": len(blobs) - 1, "componentType": 5125, "count": int(indices.size),
-                      "type": "SCALAR"})
-    views = []
-    offset = 0
-    for k, blob in enumerate(blobs):
-        target = 34963 if k == len(blobs) - 1 else 34962
-        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(blob), "target": target})
-        offset += len(blob)
-    binary = b"".join(blobs)
+def _trs(matrix: NDArray[np.float64]) -> dict[str, list[float]]:
+    """A glTF node's ``translation``/``rotation``/``scale`` of a placement (defaults left out).
+
+    glTF requires a node matrix to be decomposable into TRS; writing the parts themselves keeps the
+    rotation a unit quaternion ``(x, y, z, w)``, as the validator checks.
+    """
+    if matrix is IDENTITY or np.array_equal(matrix, np.eye(4)):
+        return {}
+    scale, rotation, translation = similarity(matrix)
+    out: dict[str, list[float]] = {}
+    if np.any(translation != 0.0):
+        out["translation"] = translation.tolist()
+    if not np.array_equal(rotation, np.eye(3)):
+        quaternion = Rotation.from_matrix(rotation).as_quat()
+        out["rotation"] = (quaternion / np.linalg.norm(quaternion)).tolist()
+    if scale != 1.0:
+        out["scale"] = [scale, scale, scale]
+    return out
+
+
+def _y_up(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A Z-up placement in the Y-up frame: ``R M R^T`` (``R`` = :data:`Z_UP_TO_Y_UP`)."""
+    if matrix is IDENTITY:
+        return matrix
+    rotation = np.eye(4)
+    rotation[:3, :3] = Z_UP_TO_Y_UP
+    return rotation @ matrix @ rotation.T
+
+
+def _material(color: Color | None) -> dict[str, Any]:
     base = [1.0, 1.0, 1.0, 1.0] if color is None else [_linear(c) for c in color] + [1.0]
-    document = {
+    name = "default" if color is None else "#" + "".join(f"{round(c * 255):02x}" for c in color)
+    return {"name": name, "pbrMetallicRoughness": {"baseColorFactor": base, "metallicFactor": 0.0,
+                                                   "roughnessFactor": 0.6}}
+
+
+class _Buffer:
+    """The BIN chunk being built: each blob 4-byte aligned, one buffer view per blob."""
+
+    def __init__(self) -> None:
+        self.blobs: list[bytes] = []
+        self.views: list[dict[str, Any]] = []
+        self.accessors: list[dict[str, Any]] = []
+        self.length = 0
+
+    def add(self, array: NDArray[Any], component: int, kind: str, target: int, bounds: bool = False) -> int:
+        """Append ``array`` as one buffer view and accessor; the accessor's index."""
+        blob = array.tobytes()
+        self.views.append({"buffer": 0, "byteOffset": self.length, "byteLength": len(blob), "target": target})
+        blob = _pad(blob, b"\x00")
+        self.blobs.append(blob)
+        self.length += len(blob)
+        accessor: dict[str, Any] = {"bufferView": len(self.views) - 1, "componentType": component,
+                                    "count": int(array.shape[0]) if kind != "SCALAR" else int(array.size),
+                                    "type": kind}
+        if bounds:
+            flat = array.reshape(accessor["count"], -1)
+            accessor["min"] = flat.min(axis=0).tolist()
+            accessor["max"] = flat.max(axis=0).tolist()
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+
+def _unit_normals(mesh: MeshData) -> NDArray[np.float32]:
+    """Float32 unit vertex normals in the Y-up frame: the exact surface's, else area-weighted ones.
+
+    A vertex of degenerate triangles only has no normal of its own; it gets the mean normal of its
+    mesh (glTF requires unit normals on every vertex).
+    """
+    normals = mesh.normals if mesh.normals is not None else vertex_normals(mesh.vertices, mesh.triangles)
+    normals = np.asarray(normals, dtype=np.float64) @ Z_UP_TO_Y_UP.T
+    length = np.linalg.norm(normals, axis=1)
+    bad = ~(length > 0.5)
+    if np.any(bad):
+        mean = normals[~bad].sum(axis=0) if np.any(~bad) else np.zeros(3)
+        normals[bad] = mean / np.linalg.norm(mean) if np.linalg.norm(mean) > 0 else [0.0, 1.0, 0.0]
+        length = np.linalg.norm(normals, axis=1)
+    single = (normals / length[:, None]).astype("<f4")
+    # Renormalised in float32 so every written normal is unit to float32 precision.
+    return (single / np.linalg.norm(single, axis=1, keepdims=True)).astype("<f4")
+
+
+def write_scene(scene: MeshScene) -> bytes:
+    """GLB bytes of a document: its node tree over one glTF mesh per part, Y-up.
+
+    Every document node is a glTF node (same order, names, local transforms as TRS); the root is
+    the scene's one root node. Each part's vertices are written once (float32 positions and unit
+    normals, ``uint16`` or ``uint32`` indices), one primitive per colour shown (face colours,
+    else the instance's effective colour), each with a PBR material per distinct colour. An
+    instance whose colour differs from its part's gets its own glTF mesh over the same accessors.
+    Y-up (glTF) from Z-up (CAD): positions and normals rotated by :data:`Z_UP_TO_Y_UP`, each local
+    transform conjugated by it, so the placed world coordinates are the rotated CAD ones.
+    """
+    model = scene.model
+    buffer = _Buffer()
+    materials: dict[Color | None, int] = {}
+    attributes: dict[str, dict[str, int]] = {}
+    groups: dict[str, list[tuple[NDArray[np.int64], int]]] = {}
+    meshes: list[dict[str, Any]] = []
+    mesh_index: dict[tuple[str, tuple[Color | None, ...]], int] = {}
+    node_index = {node.id: k for k, node in enumerate(model.nodes)}
+    nodes: list[dict[str, Any]] = []
+    effective = {instance.path[-1]: instance.color for instance in model.instances()}
+
+    def mesh_of(part_id: str, color: Color | None) -> int | None:
+        mesh = scene.meshes.get(part_id)
+        if mesh is None or mesh.triangles.shape[0] == 0:
+            return None
+        part = model.part(part_id)
+        if part_id not in attributes:
+            positions = (mesh.vertices @ Z_UP_TO_Y_UP.T).astype("<f4")
+            attributes[part_id] = {
+                "POSITION": buffer.add(positions, 5126, "VEC3", 34962, bounds=True),
+                "NORMAL": buffer.add(_unit_normals(mesh), 5126, "VEC3", 34962),
+            }
+        shown = triangle_colors(part, mesh, color)
+        key = (part_id, tuple(c for c, _ in shown))
+        if key in mesh_index:
+            return mesh_index[key]
+        small = mesh.vertices.shape[0] <= 65535
+        known = groups.setdefault(part_id, [])
+        primitives = []
+        for group_color, triangles in shown:
+            # An index accessor depends on the triangles only: shared by every glTF mesh of the part.
+            found = next((k for k, (t, _) in enumerate(known) if np.array_equal(t, triangles)), None)
+            if found is None:
+                corners = mesh.triangles[triangles].reshape(-1)
+                known.append((triangles, buffer.add(corners.astype("<u2" if small else "<u4"),
+                                                    5123 if small else 5125, "SCALAR", 34963)))
+                found = len(known) - 1
+            if group_color not in materials:
+                materials[group_color] = len(materials)
+            primitives.append({"attributes": attributes[part_id], "indices": known[found][1], "mode": 4,
+                               "material": materials[group_color]})
+        meshes.append({"name": part.name, "primitives": primitives})
+        mesh_index[key] = len(meshes) - 1
+        return mesh_index[key]
+
+    for node in model.nodes:
+        entry: dict[str, Any] = {"name": node.name}
+        entry.update(_trs(_y_up(node.transform)))
+        if node.children:
+            entry["children"] = [node_index[child] for child in node.children]
+        if node.part is not None:
+            index = mesh_of(node.part, effective.get(node.id))
+            if index is not None:
+                entry["mesh"] = index
+        nodes.append(entry)
+    binary = b"".join(buffer.blobs)
+    document: dict[str, Any] = {
         "asset": {"version": "2.0", "generator": "Knotwork"},
         "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0, "name": name}],
-        "meshes": [{"name": name, "primitives": [{"attributes": attributes, "indices": len(accessors) - 1,
-                                                  "mode": 4, "material": 0}]}],
-        "materials": [{"name": "default", "doubleSided": False,
-                       "pbrMetallicRoughness": {"baseColorFactor": base, "metallicFactor": 0.0,
-                                                "roughnessFactor": 0.6}}],
-        "buffers": [{"byteLength": len(binary)}],
-        "bufferViews": views,
-        "accessors": accessors,
+        "scenes": [{"name": model.name, "nodes": [node_index[model.root]]}],
+        "nodes": nodes,
+        "extras": {"unit": "mm"} if model.unit is None else {"unit": "mm", "source_unit": model.unit},
     }
+    if meshes:
+        document.update(meshes=meshes, materials=[_material(color) for color in materials],
+                        buffers=[{"byteLength": len(binary)}], bufferViews=buffer.views, accessors=buffer.accessors)
     json_chunk = _pad(json.dumps(document, separators=(",", ":")).encode("utf-8"), b" ")
-    bin_chunk = _pad(binary, b"\x00")
-    total = 12 + 8 + len(json_chunk) + 8 + len(bin_chunk)
-    return (struct.pack("<4sII", _MAGIC, 2, total) + struct.pack("<II", len(json_chunk), _JSON) + json_chunk
-            + struct.pack("<II", len(bin_chunk), _BIN) + bin_chunk)
+    chunks = struct.pack("<II", len(json_chunk), _JSON) + json_chunk
+    if binary:
+        chunks += struct.pack("<II", len(binary), _BIN) + binary
+    return struct.pack("<4sII", _MAGIC, 2, 12 + len(chunks)) + chunks
+
+
+def scene_rounding(scene: MeshScene) -> float:
+    """How far the float32 positions move each placed vertex (mm): a part's rounding times its largest scale.
+
+    The transforms are written as float64 JSON numbers; a rigid or uniformly scaled placement
+    magnifies a displacement by exactly its scale.
+    """
+    scales = scene.max_scales()
+    return max((float32_rounding(scene.meshes[p].vertices @ Z_UP_TO_Y_UP.T) * s for p, s in scales.items()),
+               default=0.0)
 
 
 def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -376,9 +518,9 @@ def _meshes(document: dict[str, Any], binary: bytes) -> tuple[NDArray[np.float64
     return all_vertices, np.concatenate(triangles)
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
-    """:func:`write` with the model's name and colour; GLB stores float32 coordinates (rounding measured)."""
-    return Written(write(mesh, model.name, common_color(model)), rounding=float32_rounding(mesh.vertices))
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    """:func:`write_scene`; GLB stores float32 coordinates (the rounding of the placed vertices measured)."""
+    return Written(write_scene(scene), rounding=scene_rounding(scene))
 
 
 HANDLERS = {"glb": Handler("mesh", read=read, write=write_file)}

@@ -18,12 +18,12 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Model
 
 from .registry import Handler, Written
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
+    from .scene import MeshScene
 
 #: Longest OBJ line read (bytes): a polygon of some 100,000 corners. A longer line
 #: would be split into that many Python objects at once.
@@ -104,7 +104,8 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     return vertices, np.frombuffer(corners, dtype=np.int64).reshape(-1, 3).copy()
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    mesh, model = scene.flat, scene.model
     return Written(write(mesh, model.name))
 
 

@@ -18,12 +18,12 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Model
 
 from .registry import Handler, Written
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
+    from .scene import MeshScene
 
 _TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
@@ -269,7 +269,8 @@ def _finish(vertices: NDArray[np.float64] | None, triangles: NDArray[np.int64]) 
     return vertices, triangles
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    mesh, model = scene.flat, scene.model
     return Written(write(mesh, model.name, options.ascii))
 
 

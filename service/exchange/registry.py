@@ -15,7 +15,8 @@ and :mod:`service.exchange.importing`):
             ``schema``; run in the sandbox) and ``write(built, model, options) -> Written`` (the model
             sewn by :func:`service.occ.bridge.shape_from_model`).
 ``"mesh"``  ``read(data) -> (vertices (n, 3) float64, triangles (m, 3) int64)`` (run in the sandbox,
-            welded after) and ``write(mesh, model, options) -> Written`` (a :class:`service.mesh.MeshData`).
+            welded after) and ``write(scene, options) -> Written`` (a :class:`service.exchange.scene.MeshScene`:
+            the document, each part's mesh once, and every instance placed in one flat mesh).
 ``"model"`` ``read(data, name) -> (Model, report)`` and ``write(model, options) -> Written``: the format
             holds the model itself (the kernel JSON).
 """

@@ -15,12 +15,12 @@ from numpy.typing import NDArray
 
 from service.errors import ExchangeError
 from service.mesh import MeshData, float32_rounding
-from service.model import Model
 
 from .registry import Handler, Written
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
+    from .scene import MeshScene
 
 _FACET = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
 _NUMBER = rb"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
@@ -112,8 +112,9 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     return values, np.arange(values.shape[0], dtype=np.int64).reshape(-1, 3)
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     """:func:`write`; binary STL rounds coordinates to float32 (measured)."""
+    mesh, model = scene.flat, scene.model
     data = write(mesh, model.name, options.ascii)
     return Written(data, rounding=0.0 if options.ascii else float32_rounding(mesh.vertices))
 

@@ -1,8 +1,11 @@
-"""3MF (3D Manufacturing Format, core specification): a zip with one mesh object, millimetres.
+"""3MF (3D Manufacturing Format, core specification): the document as components and build items, millimetres.
 
 The package holds ``[Content_Types].xml``, ``_rels/.rels`` and
-``3D/3dmodel.model``. Zip entries carry a fixed date (1980-01-01, or the
-export timestamp), so one model always gives the same bytes.
+``3D/3dmodel.model``. Export (:func:`write_scene`): a mesh object per part,
+a components object per node (names and local transforms kept), one build
+item for the root, colours as core ``<basematerials>`` (per object, per
+triangle for face colours). Zip entries carry a fixed date (1980-01-01, or
+the export timestamp), so one model always gives the same bytes.
 
 Import follows the root relationship to the model part, reads every mesh
 object, resolves components and build items with their affine transforms
@@ -32,7 +35,7 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Model
+from service.model import Color
 
 from .limits import (
     MAX_INFLATION_RATIO,
@@ -42,6 +45,7 @@ from .limits import (
     MIN_UNZIPPED_ALLOWANCE,
 )
 from .registry import Handler, Written
+from .scene import MeshScene, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -65,19 +69,27 @@ _RELS = (
 )
 
 
-def write(mesh: MeshData, name: str, timestamp: str | None = None) -> bytes:
-    """3MF bytes of ``mesh`` (one object, one build item)."""
+def _matrix_text(matrix: NDArray[np.float64]) -> str:
+    """A 3MF ``transform``: 12 numbers of the row-vector convention, ``m00 m01 m02 ... m32`` (columns of ours)."""
+    return " ".join(repr(v) for v in matrix[:3, :4].T.reshape(-1).tolist())
+
+
+def _hex(color: Color) -> str:
+    return "#" + "".join(f"{round(c * 255):02X}" for c in color) + "FF"
+
+
+def _mesh_xml(mesh: MeshData, triangle_slots: NDArray[np.int64] | None, group: int) -> str:
+    """``<mesh>`` of ``mesh``; ``triangle_slots`` the base-material index of each triangle (None: the object's)."""
     vertices = "".join(f'<vertex x="{x!r}" y="{y!r}" z="{z!r}"/>' for x, y, z in mesh.vertices.tolist())
-    triangles = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in mesh.triangles.tolist())
-    model = (
-        '<?xml version="1.0" encoding="UTF-8"?>\n'
-        f'<model unit="millimeter" xml:lang="en-US" xmlns="{CORE}">'
-        f'<metadata name="Title">{escape(name)}</metadata>'
-        '<metadata name="Application">Knotwork</metadata>'
-        f'<resources><object id="1" type="model" name={quoteattr(name)}><mesh>'
-        f"<vertices>{vertices}</vertices><triangles>{triangles}</triangles>"
-        '</mesh></object></resources><build><item objectid="1"/></build></model>\n'
-    )
+    if triangle_slots is None:
+        triangles = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in mesh.triangles.tolist())
+    else:
+        triangles = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}" pid="{group}" p1="{k}"/>'
+                            for (a, b, c), k in zip(mesh.triangles.tolist(), triangle_slots.tolist(), strict=True))
+    return f"<mesh><vertices>{vertices}</vertices><triangles>{triangles}</triangles></mesh>"
+
+
+def _package(model_xml: str, timestamp: str | None) -> bytes:
     when = (1980, 1, 1, 0, 0, 0)
     if timestamp is not None:
         moment = datetime.fromisoformat(timestamp)
@@ -85,12 +97,102 @@ def write(mesh: MeshData, name: str, timestamp: str | None = None) -> bytes:
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
         for path, text in (("[Content_Types].xml", _CONTENT_TYPES), ("_rels/.rels", _RELS),
-                           ("3D/3dmodel.model", model)):
+                           ("3D/3dmodel.model", model_xml)):
             info = zipfile.ZipInfo(path, date_time=when)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             archive.writestr(info, text.encode("utf-8"))
     return buffer.getvalue()
+
+
+def write_scene(scene: MeshScene, timestamp: str | None = None) -> bytes:
+    """3MF bytes of a document: mesh objects per part, component objects per node, colours as base materials.
+
+    Resources, in the order 3MF requires (an object before what refers to it):
+
+    - one ``<basematerials>`` group (id 1) with a ``<base>`` per distinct colour
+      (``displaycolor`` sRGB ``#RRGGBBFF``, named like the colour);
+    - one mesh object per part (named like the part) in the colour it shows: the
+      object's ``pid``/``pindex`` for one colour, per-triangle ``p1`` where face
+      colours differ; an instance coloured unlike its part gets its own copy;
+    - one components object per node, named like the node, children first: an
+      assembly's components are its children's objects with their local
+      transforms, an instance's one component is its part's mesh object.
+
+    The build has one item: the root node's object with the root's transform. A one-part document
+    placed where it is keeps the single mesh object and build item of a plain mesh.
+    """
+    model = scene.model
+    materials: dict[Color, int] = {}
+    objects: list[str] = []
+    mesh_ids: dict[tuple[str, tuple[Color | None, ...]], int] = {}
+    next_id = 2  # 1 is the base material group
+    effective = {instance.path[-1]: instance.color for instance in model.instances()}
+
+    def slot(color: Color) -> int:
+        if color not in materials:
+            materials[color] = len(materials)
+        return materials[color]
+
+    def mesh_object(part_id: str, color: Color | None, name: str) -> int | None:
+        nonlocal next_id
+        mesh = scene.meshes.get(part_id)
+        if mesh is None or mesh.triangles.shape[0] == 0:
+            return None
+        shown = triangle_colors(model.part(part_id), mesh, color)
+        key = (part_id, tuple(c for c, _ in shown))
+        if key in mesh_ids:
+            return mesh_ids[key]
+        attributes = ""
+        slots = None
+        if len(shown) == 1 and shown[0][0] is not None:
+            attributes = f' pid="1" pindex="{slot(shown[0][0])}"'
+        elif len(shown) > 1:
+            default = next((c for c, _ in shown if c is not None), None)
+            assert default is not None
+            attributes = f' pid="1" pindex="{slot(default)}"'
+            slots = np.empty(mesh.triangles.shape[0], dtype=np.int64)
+            for group_color, triangles in shown:
+                slots[triangles] = slot(group_color if group_color is not None else default)
+        objects.append(f'<object id="{next_id}" type="model" name={quoteattr(name)}{attributes}>'
+                       f"{_mesh_xml(mesh, slots, 1)}</object>")
+        mesh_ids[key] = next_id
+        next_id += 1
+        return mesh_ids[key]
+
+    root = model.node(model.root)
+    if model.is_single:
+        only = mesh_object(model.parts[0].id, effective.get(root.id), model.name)
+        build = f'<item objectid="{only}"/>' if only is not None else ""
+    else:
+        node_ids: dict[str, int] = {}
+        for node in reversed(model.nodes):  # depth first reversed: every child before its parent
+            if node.part is not None:
+                target = mesh_object(node.part, effective.get(node.id), model.part(node.part).name)
+                components = "" if target is None else f'<component objectid="{target}"/>'
+            else:
+                components = "".join(
+                    f'<component objectid="{node_ids[c]}" transform="{_matrix_text(model.node(c).transform)}"/>'
+                    for c in node.children if c in node_ids)
+            if not components:
+                continue  # nothing to place below (curves only): 3MF objects need a mesh or components
+            objects.append(f'<object id="{next_id}" type="model" name={quoteattr(node.name)}>'
+                           f"<components>{components}</components></object>")
+            node_ids[node.id] = next_id
+            next_id += 1
+        if root.id not in node_ids:
+            raise ExchangeError("the document places no triangles to write as 3MF", "model")
+        build = f'<item objectid="{node_ids[root.id]}" transform="{_matrix_text(root.transform)}"/>'
+    bases = "".join(f'<base name="{_hex(c)[:7]}" displaycolor="{_hex(c)}"/>' for c in materials)
+    resources = (f'<basematerials id="1">{bases}</basematerials>' if materials else "") + "".join(objects)
+    model_xml = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<model unit="millimeter" xml:lang="en-US" xmlns="{CORE}">'
+        f'<metadata name="Title">{escape(model.name)}</metadata>'
+        '<metadata name="Application">Knotwork</metadata>'
+        f"<resources>{resources}</resources><build>{build}</build></model>\n"
+    )
+    return _package(model_xml, timestamp)
 
 
 def _parser() -> etree.XMLParser:
@@ -313,8 +415,9 @@ def _build(root: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     return all_vertices, np.concatenate(triangles)
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
-    return Written(write(mesh, model.name, options.timestamp))
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    """:func:`write_scene` (coordinates written exactly: shortest float64 repr)."""
+    return Written(write_scene(scene, options.timestamp))
 
 
 HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file)}

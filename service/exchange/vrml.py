@@ -25,12 +25,12 @@ from OCP.TopoDS import TopoDS_Face
 
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Model
 
 from .registry import Handler, Written
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
+    from .scene import MeshScene
 
 _POINTS = re.compile(rb"point\s*\[([^\]]*)\]")
 
@@ -66,8 +66,9 @@ def read_points(data: bytes) -> NDArray[np.float64]:
     return numbers.reshape(-1, 3)
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     """:func:`write` at the mesh's tolerance; the rounding of the text is measured on the points written back."""
+    mesh = scene.flat
     tolerance = mesh.tolerance if mesh.tolerance else options.tolerance
     data = write(mesh, tolerance, options.angular_tolerance)
     written = read_points(data)
