@@ -21,9 +21,11 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import shutil
 import struct
 import subprocess
+import sys
 from functools import cache
 from pathlib import Path
 
@@ -31,7 +33,7 @@ import numpy as np
 import pygltflib
 import pytest
 import trimesh
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from shared_corpus import CORPUS
 from strategies import documents
 
@@ -45,6 +47,10 @@ AS1 = ["cax-if_as1-oc-214.stp", "cax-if_as1-tu-203.stp", "cax-if_as1_pe_203.stp"
 ASSEMBLIES = [*AS1, "cax-if_io1-cm-214.stp", "cax-if_io1-tu-203.stp", "cax-if_dm1-id-214.stp",
               "cax-if_sg1-c5-214.stp"]
 COARSE = ExportOptions(tolerance=0.05)
+#: Random documents place parts up to 500 mm apart, scaled up to 25.4: a tolerance relative to their size.
+RELATIVE = ExportOptions(tolerance=0.002, relative=True)
+#: Each example exports (and validates) a whole document: Hypothesis's shrinking would take minutes.
+FAST = (Phase.explicit, Phase.reuse, Phase.generate)
 
 
 # -- helpers ----------------------------------------------------------------------------------------
@@ -170,11 +176,11 @@ def cube_mesh(size: float = 1.0):
 # -- GLB: random documents --------------------------------------------------------------------------
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow], phases=FAST)
 @given(documents(max_depth=3))
 def test_glb_of_random_documents_keeps_the_tree_and_validates(tmp_path_factory, model: Model) -> None:
     tmp_path = tmp_path_factory.mktemp("glb")
-    result = export_model(model, "glb", COARSE)
+    result = export_model(model, "glb", RELATIVE)
     report = validate(tmp_path, result.data)
     assert report["errors"] == 0, report["issues"]
     gltf = check_glb_tree(model, result.data)
@@ -429,10 +435,10 @@ def check_3mf(model: Model, data: bytes, meshes: dict | None = None) -> None:
             assert mesh.GetTriangleCount() == meshes[instance.part.id].triangles.shape[0]
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow], phases=FAST)
 @given(documents(max_depth=3))
 def test_3mf_of_random_documents_keeps_components_transforms_and_colours(model: Model) -> None:
-    result = export_model(model, "3mf", COARSE)
+    result = export_model(model, "3mf", RELATIVE)
     check_3mf(model, result.data)
 
 
@@ -466,3 +472,184 @@ def test_corpus_assembly_to_3mf_keeps_what_xcaf_reads(name: str) -> None:
     for (path, world, _), theirs in zip(placed, document.instances(), strict=True):
         np.testing.assert_allclose(world, theirs.transform, atol=2e-6 * max(1.0, np.abs(theirs.transform).max()),
                                    err_msg=str(path))
+
+
+# -- STL, PLY, OBJ: flattened, every instance placed --------------------------------------------------
+
+
+def colored_document() -> Model:
+    """Two mesh parts, one placed twice (one instance blue), a sub-assembly with a colour of its own."""
+    red, blue, green = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.5, 0.0)
+    tetra = make_mesh(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]),
+                      np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
+    parts = (Part("p0", "cube", red, mesh=cube_mesh(2.0)), Part("p1", "tetra", None, mesh=tetra))
+    shift = np.eye(4)
+    shift[:3, 3] = (10.0, 0.0, 0.0)
+    scaled = np.diag([2.0, 2.0, 2.0, 1.0])
+    scaled[:3, 3] = (0.0, 20.0, 0.0)
+    nodes = (Node("n0", "top", children=("n1", "n2", "n3")), Node("n1", "cube one", part="p0"),
+             Node("n2", "cube two", shift, blue, part="p0"),
+             Node("n3", "sub", scaled, green, children=("n4",)), Node("n4", "tetra one", part="p1"))
+    return Model("colored doc", parts, nodes)
+
+
+def placed_parts(model: Model) -> list[tuple[str, np.ndarray, np.ndarray, Color | None]]:
+    """``(node name, placed vertices, triangles, effective colour)`` of every instance (the oracle)."""
+    out = []
+    for instance in model.instances():
+        mesh = instance.part.mesh
+        vertices = np.asarray(mesh.vertices) @ instance.transform[:3, :3].T + instance.transform[:3, 3]
+        out.append((model.node(instance.path[-1]).name, vertices, np.asarray(mesh.triangles), instance.color))
+    return out
+
+
+def test_ascii_stl_has_one_solid_per_instance() -> None:
+    model = colored_document()
+    text = export_model(model, "stl", ExportOptions(ascii=True)).data.decode("ascii")
+    solids = re.findall(r"^solid (\S+)\n(.*?)^endsolid \1$", text, flags=re.S | re.M)
+    expected = placed_parts(model)
+    assert [name for name, _ in solids] == [name.replace(" ", "_") for name, *_ in expected]
+    for (_, body), (_, vertices, triangles, _) in zip(solids, expected, strict=True):
+        corners = np.array(re.findall(r"vertex (\S+) (\S+) (\S+)", body), dtype=float)
+        np.testing.assert_array_equal(corners, vertices[triangles].reshape(-1, 3))
+    binary = export_model(model, "stl").data
+    loaded = trimesh.load(io.BytesIO(binary), file_type="stl", process=False)
+    assert len(loaded.faces) == sum(t.shape[0] for _, _, t, _ in expected)
+
+
+def test_ply_has_vertex_colours_of_each_instance() -> None:
+    model = colored_document()
+    for options in (ExportOptions(), ExportOptions(ascii=True)):
+        data = export_model(model, "ply", options).data
+        assert b"property uchar red\nproperty uchar green\nproperty uchar blue\n" in data
+        loaded = trimesh.load(io.BytesIO(data), file_type="ply", process=False)
+        colors = np.asarray(loaded.visual.vertex_colors)[:, :3]
+        expected = np.concatenate([np.tile(np.rint(np.array(c if c is not None else (1.0, 1.0, 1.0)) * 255),
+                                           (v.shape[0], 1)) for _, v, _, c in placed_parts(model)])
+        np.testing.assert_array_equal(colors, expected)
+        np.testing.assert_allclose(loaded.vertices, np.concatenate([v for _, v, _, _ in placed_parts(model)]))
+
+
+def test_obj_has_an_object_per_instance_and_its_material() -> None:
+    model = colored_document()
+    result = export_model(model, "obj")
+    text = result.data.decode("utf-8")
+    assert text.splitlines()[1] == "mtllib colored_doc.mtl"
+    mtl = result.companions["mtl"].decode("utf-8")
+    kd = dict(re.findall(r"newmtl (\S+)\nKd ([^\n]+)", mtl))
+    blocks = re.findall(r"^o ([^\n]+)\n((?:usemtl [^\n]+\n|f [^\n]+\n)*)", text, flags=re.M)
+    expected = placed_parts(model)
+    assert [name for name, _ in blocks] == [name for name, *_ in expected]
+    for (_, body), (_, _, triangles, color) in zip(blocks, expected, strict=True):
+        used = re.findall(r"usemtl (\S+)", body)
+        assert len(used) == 1 and np.allclose([float(x) for x in kd[used[0]].split()], color)
+        assert body.count("\nf ") + body.startswith("f ") == triangles.shape[0]
+    # trimesh reads it with its materials (the MTL given beside it).
+    scene = trimesh.load(io.BytesIO(result.data), file_type="obj", force="scene", group_material=False,
+                         resolver=trimesh.resolvers.ZipResolver({"colored_doc.mtl": result.companions["mtl"]}))
+    loaded = {np.round(np.asarray(g.visual.material.diffuse)[:3] / 255, 3).tobytes() for g in scene.geometry.values()}
+    assert len(loaded) == 3
+
+
+def test_cli_writes_the_mtl_beside_the_obj(tmp_path: Path) -> None:
+    source = tmp_path / "doc.json"
+    source.write_bytes(export_model(colored_document(), "json").data)
+    out = tmp_path / "a.obj"
+    done = subprocess.run([sys.executable, "-m", "service.cli", "convert", str(source), str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert out.read_text().splitlines()[1] == "mtllib a.mtl"
+    assert (tmp_path / "a.mtl").read_text().count("newmtl ") == 3
+
+
+# -- import with the structure ------------------------------------------------------------------------
+
+
+def assert_same_placements(model: Model, back: Model, color_atol: float = 0.0, atol: float = 1e-9) -> None:
+    """The same instances: node names along each path, world transforms, effective colours, part sharing."""
+    ours, theirs = list(model.instances()), list(back.instances())
+    assert len(ours) == len(theirs)
+    for a, b in zip(ours, theirs, strict=True):
+        assert [model.node(n).name for n in a.path] == [back.node(n).name for n in b.path]
+        np.testing.assert_allclose(b.transform, a.transform, atol=atol * max(1.0, np.abs(a.transform).max()))
+        if color_atol == 0.0 or a.color is None or b.color is None:
+            assert b.color == a.color
+        else:
+            np.testing.assert_allclose(b.color, a.color, atol=color_atol)
+    sharing = {(a.part.id, b.part.id) for a, b in zip(ours, theirs, strict=True)}
+    assert len(sharing) == len({a for a, _ in sharing}) == len({b for _, b in sharing})  # a bijection of parts
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow], phases=FAST)
+@given(documents(max_depth=3))
+def test_glb_document_glb_keeps_the_tree(tmp_path_factory, model: Model) -> None:
+    from service.exchange import import_model
+
+    first = export_model(model, "glb", RELATIVE)
+    back = import_model(first.data, "glb").model
+    assert len(back.nodes) == len(model.nodes) and len(back.parts) == len(model.parts)
+    assert [n.name for n in back.nodes] == [n.name for n in model.nodes]
+    assert_same_placements(model, back)
+    again = export_model(back, "glb")
+    assert validate(tmp_path_factory.mktemp("again"), again.data)["errors"] == 0
+    check_glb_tree(back, again.data)
+    assert_same_placements(back, import_model(again.data, "glb").model)
+
+
+def test_glb_of_another_writer_reads_as_a_tree() -> None:
+    """trimesh's GLB of one box placed twice: one part, two instances, placed (glTF y is CAD z)."""
+    from service.exchange import import_model
+
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    scene = trimesh.Scene()
+    scene.add_geometry(box, geom_name="box", node_name="a",
+                       transform=trimesh.transformations.translation_matrix([0.0, 10.0, 0.0]))
+    scene.add_geometry(box, geom_name="box", node_name="b",
+                       transform=trimesh.transformations.translation_matrix([5.0, 0.0, 0.0]))
+    back = import_model(scene.export(file_type="glb"), "glb")
+    assert len(back.model.parts) == 1
+    placed = sorted(tuple(np.round(i.transform[:3, 3], 9)) for i in back.model.instances())
+    assert placed == [(0.0, 0.0, 10.0), (5.0, 0.0, 0.0)]
+    assert back.report["triangles"] == 24 and back.report["volume"] == pytest.approx(2.0, rel=1e-9)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow], phases=FAST)
+@given(documents(max_depth=3))
+def test_3mf_document_3mf_keeps_the_tree(model: Model) -> None:
+    """3MF colours are 8-bit sRGB (half a step: 0.5 / 255); transforms are written exactly."""
+    from service.exchange import import_model
+
+    back = import_model(export_model(model, "3mf", RELATIVE).data, "3mf").model
+    assert len(back.parts) == len(model.parts)
+    assert_same_placements(model, back, color_atol=0.5 / 255)
+    check_3mf(back, export_model(back, "3mf").data)
+
+
+def test_3mf_of_another_writer_reads_as_a_tree() -> None:
+    """lib3mf writes a mesh object placed by two build items: one part, two instances."""
+    import lib3mf
+
+    from service.exchange import import_model
+
+    wrapper = lib3mf.get_wrapper()
+    model3mf = wrapper.CreateModel()
+    mesh = model3mf.AddMeshObject()
+    mesh.SetName("tetra")
+    vertices, triangles = [], []
+    for corner in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)):
+        vertices.append(lib3mf.Position())
+        for k in range(3):
+            vertices[-1].Coordinates[k] = corner[k]
+    for triangle in ((0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)):
+        triangles.append(lib3mf.Triangle())
+        for k in range(3):
+            triangles[-1].Indices[k] = triangle[k]
+    mesh.SetGeometry(vertices, triangles)
+    shifted = wrapper.GetIdentityTransform()
+    shifted.Fields[3][0] = 5.0
+    model3mf.AddBuildItem(mesh, wrapper.GetIdentityTransform())
+    model3mf.AddBuildItem(mesh, shifted)
+    buffer = bytes(model3mf.QueryWriter("3mf").WriteToBuffer())
+    back = import_model(buffer, "3mf").model
+    assert len(back.parts) == 1 and back.parts[0].name == "tetra"
+    assert sorted(float(i.transform[0, 3]) for i in back.instances()) == [0.0, 5.0]

@@ -146,8 +146,15 @@ def convert_command(args: argparse.Namespace) -> int:
         data = _read(args.input)
         imported = import_model(data, source, name=_file_name(args.input) if source != "json" else None)
         result = export_model(imported.model, target, options)
-        _write_atomically(args.output, result.data)
-        _print_json(result.report)
+        data = result.data
+        if "mtl" in result.companions:  # an OBJ's materials: a.mtl beside a.obj, named by its mtllib line
+            from service.exchange.obj import with_material_library
+
+            library = args.output.with_suffix(".mtl")
+            _write_atomically(library, result.companions["mtl"])
+            data = with_material_library(data, library.name)
+        _write_atomically(args.output, data)
+        _print_json({**result.report, "bytes": len(data)})
         return 0
 
     return _run(work)

@@ -161,6 +161,9 @@ class ExportResult:
     media_type: str
     extension: str
     report: dict[str, Any] = field(default_factory=dict)
+    #: Files that go beside the output, by extension: an OBJ's materials as ``{"mtl": bytes}``
+    #: (the CLI writes ``a.mtl`` beside ``a.obj``, see :func:`service.exchange.obj.with_material_library`).
+    companions: dict[str, bytes] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -189,7 +192,7 @@ def export_model(
         Unknown or import-only format, a model the format cannot hold, or
         OpenCascade failing on it.
     """
-    from . import exporting, reports
+    from . import exporting, registry, reports
 
     info = format_info(fmt)
     if not info.can_export:
@@ -199,8 +202,9 @@ def export_model(
     if not isinstance(options, ExportOptions):
         raise ExchangeError(f"options must be ExportOptions, got {type(options).__name__}", "options")
     data, report = exporting.export(model, info, options, max_triangles)
+    companions = report.pop(registry.COMPANIONS, {})
     report = {**reports.empty_report(info.name, model.name), **report, "bytes": len(data)}
-    return ExportResult(data, info.name, info.media_type, info.extensions[0], _jsonable(report))
+    return ExportResult(data, info.name, info.media_type, info.extensions[0], _jsonable(report), companions)
 
 
 # -- import ---------------------------------------------------------------------------

@@ -329,4 +329,6 @@ def _export_mesh(
         warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
                   unit="mm", curves=curve_count(model), warnings=warnings)
+    if written.companions:
+        report[registry.COMPANIONS] = dict(written.companions)
     return written.data, report

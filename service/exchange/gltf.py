@@ -36,10 +36,10 @@ from scipy.spatial.transform import Rotation
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData, float32_rounding, vertex_normals
-from service.model import IDENTITY, Color, similarity
+from service.model import IDENTITY, Color, ModelError, similarity
 
 from .registry import Handler, Written
-from .scene import MeshScene, triangle_colors
+from .scene import MeshScene, ReadNode, ReadPart, SceneRead, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -255,14 +255,8 @@ def scene_rounding(scene: MeshScene) -> float:
                default=0.0)
 
 
-def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Vertices (Z-up) and triangles of GLB ``data``, node transforms applied.
-
-    Every index, offset, length, stride and count of the JSON chunk is checked
-    against the glTF 2.0 rules and against the bytes actually present before
-    any byte is read (see :func:`_accessor`); a file breaking them is refused
-    with an ``ExchangeError`` on ``"file"``.
-    """
+def _parse(data: bytes) -> tuple[dict[str, Any], bytes]:
+    """The JSON chunk and the BIN chunk of GLB ``data`` (sizes checked against the bytes present)."""
     if len(data) == 0:
         raise ExchangeError("the file is empty", "file")
     if len(data) < 20 or data[:4] != _MAGIC:
@@ -290,6 +284,18 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         offset = start + length
     if not isinstance(document, dict):
         raise ExchangeError("the GLB file has no JSON chunk", "file")
+    return document, binary
+
+
+def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Vertices (Z-up) and triangles of GLB ``data``, node transforms applied.
+
+    Every index, offset, length, stride and count of the JSON chunk is checked
+    against the glTF 2.0 rules and against the bytes actually present before
+    any byte is read (see :func:`_accessor`); a file breaking them is refused
+    with an ``ExchangeError`` on ``"file"``.
+    """
+    document, binary = _parse(data)
     vertices, triangles = _meshes(document, binary)
     if triangles.shape[0] == 0:
         raise ExchangeError("the GLB file holds no triangles", "file")
@@ -518,9 +524,194 @@ def _meshes(document: dict[str, Any], binary: bytes) -> tuple[NDArray[np.float64
     return all_vertices, np.concatenate(triangles)
 
 
+def _srgb(channel: float) -> float:
+    """Linear to sRGB (IEC 61966-2-1), the inverse of :func:`_linear`."""
+    return channel * 12.92 if channel <= 0.0031308 else 1.055 * channel ** (1 / 2.4) - 0.055
+
+
+def _material_color(document: dict[str, Any], index: Any) -> Color | None:
+    """The sRGB colour of material ``index`` (its ``baseColorFactor``); None for none, our white ``default``
+    or a factor that is not four numbers in [0, 1]."""
+    if index is None:
+        return None
+    material = _element(_list(document, "materials"), index, "material")
+    pbr = material.get("pbrMetallicRoughness", {})
+    factor = pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]) if isinstance(pbr, dict) else None
+    try:
+        values = _numbers(factor, 4, "baseColorFactor")
+    except ExchangeError:
+        return None
+    if not np.all((values >= 0.0) & (values <= 1.0)):
+        return None
+    if material.get("name") == "default" and np.all(values == 1.0):
+        return None
+    red, green, blue = (round(min(1.0, max(0.0, _srgb(float(v)))), 6) for v in values[:3])
+    return (red, green, blue)
+
+
+def read_scene(data: bytes) -> SceneRead | None:
+    """The node tree of GLB ``data``: glTF nodes -> nodes, each glTF mesh's vertex data -> one part.
+
+    Every byte is checked as :func:`read` checks it (the same :func:`_accessor`). A glTF mesh used
+    by several nodes (or several glTF meshes over the same accessors, as :func:`write_scene`
+    writes an instance coloured unlike its part) is one part placed several times. A mesh's colour
+    is that of its primitive with the most triangles: the first mesh's is the part's, a node whose
+    mesh shows another colour gets it as its own. A node with a mesh and children becomes an
+    assembly holding a node for its mesh first. Y-up to Z-up: positions rotated back, transforms
+    conjugated. None when a node's transform is not a placement (a mirror, shear or non-uniform
+    scale): the caller then reads the file flat (:func:`read`).
+    """
+    document, binary = _parse(data)
+    nodes = _list(document, "nodes")
+    meshes = _list(document, "meshes")
+    scenes = _list(document, "scenes")
+    if len(nodes) > MAX_GLTF_NODES:
+        raise _malformed(f"{len(nodes)} nodes (limit {MAX_GLTF_NODES})")
+    if scenes:
+        scene = _element(scenes, document.get("scene", 0), "scene")
+        roots = scene.get("nodes", [])
+        if not isinstance(roots, list):
+            raise _malformed("a scene's nodes are not an array")
+    else:
+        roots = list(range(len(nodes)))
+    back = np.eye(4)
+    back[:3, :3] = Z_UP_TO_Y_UP
+    parts: list[ReadPart] = []
+    part_of: dict[tuple[Any, ...], int] = {}
+    mesh_found: dict[int, tuple[int, Color | None] | None] = {}
+    placed = {"triangles": 0, "vertices": 0}
+
+    def mesh_part(mesh_index: Any, where: str) -> tuple[int, Color | None] | None:
+        """(part index, the mesh's colour) of a glTF mesh, read once; None when it has no triangles."""
+        key_index = _integer(mesh_index, f"{where} mesh", 0, max(0, len(meshes) - 1))
+        if key_index not in mesh_found:
+            primitives = _element(meshes, key_index, f"{where} mesh").get("primitives")
+            if not isinstance(primitives, list):
+                raise _malformed(f"mesh {key_index} has no primitives array")
+            points_list: list[NDArray[np.float64]] = []
+            corners_list: list[NDArray[np.int64]] = []
+            sizes: list[int] = []
+            colors: list[Color | None] = []
+            key: list[tuple[Any, Any]] = []
+            bases: dict[Any, int] = {}
+            offset = 0
+            for primitive in primitives:
+                primitive = _object(primitive, f"a primitive of mesh {key_index}")
+                extensions = primitive.get("extensions", {})
+                if isinstance(extensions, dict) and "KHR_draco_mesh_compression" in extensions:
+                    raise ExchangeError("Draco-compressed glTF meshes are not supported", "file")
+                if _integer(primitive.get("mode", 4), "primitive mode", 0, 6) != 4:
+                    continue
+                attributes = _object(primitive.get("attributes"), "a primitive's attributes")
+                if "POSITION" not in attributes:
+                    raise _malformed("a triangle primitive has no POSITION attribute")
+                points = _accessor(document, binary, attributes["POSITION"], "POSITION").astype(np.float64)
+                if "indices" in primitive:
+                    corners = _accessor(document, binary, primitive["indices"], "indices").reshape(-1)
+                    corners = corners.astype(np.int64)
+                else:
+                    corners = np.arange(points.shape[0], dtype=np.int64)
+                if corners.size % 3 or corners.max() >= points.shape[0]:
+                    raise _malformed(f"bad triangle indices (a multiple of 3 below {points.shape[0]} needed)")
+                key.append((attributes["POSITION"], primitive.get("indices")))
+                # Primitives sharing one POSITION accessor share its vertices.
+                position = attributes["POSITION"]
+                if position not in bases:
+                    bases[position] = offset
+                    points_list.append(points)
+                    offset += points.shape[0]
+                base = bases[position]
+                corners_list.append(corners.reshape(-1, 3) + base)
+                sizes.append(corners.size // 3)
+                colors.append(_material_color(document, primitive.get("material")))
+            if not corners_list:
+                mesh_found[key_index] = None
+            else:
+                signature = tuple(key)
+                if signature not in part_of:
+                    name = _element(meshes, key_index, f"{where} mesh").get("name")
+                    vertices = np.concatenate(points_list) @ Z_UP_TO_Y_UP
+                    if not np.all(np.isfinite(vertices)):
+                        raise ExchangeError("the GLB file has non-finite coordinates", "file")
+                    part_of[signature] = len(parts)
+                    parts.append(ReadPart(name if isinstance(name, str) else None, vertices,
+                                          np.concatenate(corners_list), colors[int(np.argmax(sizes))]))
+                mesh_found[key_index] = (part_of[signature], colors[int(np.argmax(sizes))])
+        return mesh_found[key_index]
+
+    read: list[ReadNode | None] = []
+    children_of: list[list[int]] = []
+
+    def add(node: ReadNode | None) -> int:
+        read.append(node)
+        children_of.append([])
+        return len(read) - 1
+
+    top = add(None) if len(roots) != 1 else -1
+    stack: list[tuple[Any, int, int]] = [(r, top, 0) for r in reversed(roots)]
+    visited = 0
+    while stack:
+        index, parent, depth = stack.pop()
+        visited += 1
+        if depth > MAX_GLTF_DEPTH or visited > MAX_GLTF_NODES:
+            raise ExchangeError("the GLB node tree is too deep or cyclic", "file")
+        node = _element(nodes, index, "node")
+        local = _node_matrix(node, f"node {index}")
+        if not np.all(np.isfinite(local)):
+            raise _malformed(f"node {index}'s transform overflows")
+        try:
+            similarity(local)
+        except ModelError:
+            return None
+        local = back.T @ local @ back
+        name = node.get("name") if isinstance(node.get("name"), str) else None
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise _malformed(f"node {index}'s children are not an array")
+        found = mesh_part(node["mesh"], f"node {index}") if "mesh" in node else None
+        if found is not None:
+            part, color = found
+            placed["triangles"] += int(parts[part].triangles.shape[0])
+            placed["vertices"] += int(parts[part].vertices.shape[0])
+            if placed["triangles"] > MAX_TRIANGLES or placed["vertices"] > 3 * MAX_TRIANGLES:
+                raise ExchangeError(f"the GLB file places more than {MAX_TRIANGLES} triangles "
+                                    f"(or {3 * MAX_TRIANGLES} vertices)", "file")
+        own = None if found is None or found[1] == parts[found[0]].color else found[1]
+        if found is not None and not children:
+            at = add(ReadNode(name, local, own, part=found[0]))
+        else:
+            at = add(ReadNode(name, local))
+            if found is not None:
+                children_of[at].append(add(ReadNode(name, np.eye(4), own, part=found[0])))
+        if parent >= 0:
+            children_of[parent].append(at)
+        stack.extend((child, at, depth + 1) for child in reversed(children))
+    if not parts:
+        return None
+    # A part's colour is the one all its instances show; when they differ, each instance has its own.
+    shown: dict[int, set[Color | None]] = {}
+    part_colors = [part.color for part in parts]
+    for found_node in read:
+        if found_node is not None and found_node.part is not None:
+            color = found_node.color or part_colors[found_node.part]
+            shown.setdefault(found_node.part, set()).add(color)
+    for k, colors in shown.items():
+        if len(colors) > 1:
+            parts[k] = ReadPart(parts[k].name, parts[k].vertices, parts[k].triangles, None)
+    read = [n if n is None or n.part is None or len(shown[n.part]) == 1 else
+            ReadNode(n.name, n.transform, n.color or part_colors[n.part], n.children, n.part) for n in read]
+    scene_name = scenes[document.get("scene", 0)].get("name") if scenes and top == 0 else None
+    out = []
+    for k, found_node in enumerate(read):
+        # None: the root over several scene roots.
+        entry = found_node or ReadNode(scene_name if isinstance(scene_name, str) else None, np.eye(4))
+        out.append(ReadNode(entry.name, entry.transform, entry.color, tuple(children_of[k]), entry.part))
+    return SceneRead(tuple(out), tuple(parts), 0)
+
+
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     """:func:`write_scene`; GLB stores float32 coordinates (the rounding of the placed vertices measured)."""
     return Written(write_scene(scene), rounding=scene_rounding(scene))
 
 
-HANDLERS = {"glb": Handler("mesh", read=read, write=write_file)}
+HANDLERS = {"glb": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}

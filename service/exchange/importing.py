@@ -14,7 +14,7 @@ import numpy as np
 
 from service.errors import ExchangeError
 from service.mesh import MeshData, mesh_summary, weld
-from service.model import UNITS, Model, ModelError, make_mesh
+from service.model import UNITS, Model, ModelError, Node, Part, make_mesh
 from service.occ.bridge import BridgeError, brep_from_bytes, count
 from service.occ.properties import shape_report
 from service.occ.sandbox import SandboxError, isolated
@@ -22,6 +22,7 @@ from service.occ.sandbox import SandboxError, isolated
 from . import registry
 from .limits import read_time_limit
 from .reports import empty_report
+from .scene import ReadPart, SceneRead, scene_from_meshes
 
 if TYPE_CHECKING:
     from .formats import FormatInfo
@@ -48,6 +49,38 @@ def _read_mesh(data: bytes, fmt: str) -> tuple[np.ndarray, np.ndarray]:
     return weld(vertices, triangles)
 
 
+def _read_mesh_tree(data: bytes, fmt: str) -> SceneRead | tuple[np.ndarray, np.ndarray]:
+    """In the sandbox: the file's tree with each part welded, or (vertices, triangles) when it reads flat."""
+    handler = registry.handler(fmt)
+    assert handler.read_scene is not None
+    found: SceneRead | None = handler.read_scene(data)
+    if found is not None:
+        parts = [ReadPart(p.name, *weld(p.vertices, p.triangles), p.color) for p in found.parts]
+        if all(p.triangles.shape[0] for p in parts):
+            return SceneRead(found.nodes, tuple(parts), found.root)
+    return _read_mesh(data, fmt)
+
+
+def _tree_model(found: SceneRead, info: FormatInfo, name: str | None) -> tuple[Model, dict[str, Any]]:
+    """The document of a mesh file's tree, and its report (the placed instances measured)."""
+    try:
+        parts = tuple(Part(f"p{k}", p.name or "part", p.color, mesh=make_mesh(p.vertices, p.triangles))
+                      for k, p in enumerate(found.parts))
+        nodes = tuple(Node(f"n{k}", n.name or "node", n.transform, n.color, None,
+                           tuple(f"n{c}" for c in n.children), None if n.part is None else f"p{n.part}")
+                      for k, n in enumerate(found.nodes))
+        unit = "mm" if info.name in ("3mf", "glb") else None
+        model = Model(name or "model", parts, nodes, f"n{found.root}", unit)
+    except ModelError as exc:
+        raise ExchangeError(exc.message, "file") from None
+    meshes = {f"p{k}": MeshData(p.vertices, p.triangles, None, None, None, None, "imported")
+              for k, p in enumerate(found.parts)}
+    report = empty_report(info.name, model.name)
+    report.update(mesh_summary(scene_from_meshes(model, meshes).flat))
+    report.update(unit=unit, faces=0, solids=0, shells=0, curves=0)
+    return model, report
+
+
 def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[str, Any]]:
     """The model and report of ``data`` in format ``info``."""
     handler = registry.handler(info.name)
@@ -66,7 +99,14 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
             report.update(found["report"])
             report.update(unit=unit, schema=found["schema"], curves=0)
             return model, report
-        vertices, triangles = isolated(_read_mesh, data, info.name, what=what, time_limit=read_time_limit(len(data)))
+        if handler.read_scene is not None:
+            tree = isolated(_read_mesh_tree, data, info.name, what=what, time_limit=read_time_limit(len(data)))
+            if isinstance(tree, SceneRead):
+                return _tree_model(tree, info, name)
+            vertices, triangles = tree
+        else:
+            vertices, triangles = isolated(_read_mesh, data, info.name, what=what,
+                                           time_limit=read_time_limit(len(data)))
     except SandboxError as exc:
         raise ExchangeError(exc.message, "file") from None
     except BridgeError as exc:

@@ -1,5 +1,9 @@
 """Wavefront OBJ: ``v`` / ``vn`` / ``f a//a b//b c//c``, millimetres, exact decimal coordinates.
 
+Export writes every instance placed, one ``o`` object per instance named like
+its node, and its colours as ``usemtl`` groups of a companion MTL file
+(``mtllib`` on the second line; see :func:`write_file`).
+
 Import accepts polygons (triangulated as fans), ``v/vt/vn`` index forms and
 negative (relative) indices; materials and texture coordinates are ignored.
 """
@@ -9,7 +13,7 @@ from __future__ import annotations
 import io
 import re
 from array import array
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,12 +22,13 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData
+from service.model import Color
 
 from .registry import Handler, Written
+from .scene import MeshScene, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
-    from .scene import MeshScene
 
 #: Longest OBJ line read (bytes): a polygon of some 100,000 corners. A longer line
 #: would be split into that many Python objects at once.
@@ -32,19 +37,66 @@ MAX_OBJ_LINE_BYTES = 1024**2
 _LINE_END = re.compile(rb"\r\n|\r|\n")
 
 
-def write(mesh: MeshData, name: str) -> bytes:
-    """OBJ text of ``mesh`` with vertex normals when it has them."""
+#: The ``mtllib`` line the writer puts first; :func:`with_material_library` names the file it refers to.
+MTLLIB = "mtllib "
+
+
+def _one_line(name: str) -> str:
+    """A name on one OBJ line (``o``, ``usemtl``): whitespace runs become one space."""
+    return " ".join(name.split()) or "knotwork"
+
+
+def material_name(color: Color) -> str:
+    """The MTL material of an sRGB colour: ``color_rrggbb``."""
+    return "color_" + "".join(f"{round(c * 255):02x}" for c in color)
+
+
+def material_library(colors: Sequence[Color]) -> bytes:
+    """MTL text with one material per colour: ``Kd`` the sRGB colour, no specular highlight."""
+    lines = ["# Knotwork MTL"]
+    for color in colors:
+        lines += [f"newmtl {material_name(color)}", "Kd {:.6g} {:.6g} {:.6g}".format(*color), "Ks 0 0 0", "d 1",
+                  "illum 1"]
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+def write(mesh: MeshData, name: str, objects: Sequence[tuple[str, Sequence[tuple[Color | None, NDArray[np.int64]]]]]
+          | None = None, library: str | None = None) -> bytes:
+    """OBJ text of ``mesh`` with vertex normals when it has them.
+
+    ``objects``: ``(name, [(colour, triangle indices of mesh)...])`` of each ``o`` block, in order,
+    each colour group after ``usemtl color_rrggbb`` (none for a colourless group); None writes one
+    object named ``name``. ``library``: the MTL file named by the ``mtllib`` line (None: no line).
+    """
     buffer = io.StringIO()
     buffer.write("# Knotwork OBJ, millimetres\n")
-    buffer.write(f"o {name.strip() or 'knotwork'}\n")
+    if library is not None:
+        buffer.write(f"{MTLLIB}{library}\n")
     np.savetxt(buffer, mesh.vertices, fmt="v %.17g %.17g %.17g")
     faces = mesh.triangles + 1
     if mesh.normals is not None:
         np.savetxt(buffer, mesh.normals, fmt="vn %.9g %.9g %.9g")
-        np.savetxt(buffer, np.repeat(faces, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
+        rows, fmt = np.repeat(faces, 2, axis=1), "f %d//%d %d//%d %d//%d"
     else:
-        np.savetxt(buffer, faces, fmt="f %d %d %d")
+        rows, fmt = faces, "f %d %d %d"
+    for object_name, groups in objects if objects is not None else [
+            (name, [(None, np.arange(faces.shape[0], dtype=np.int64))])]:
+        buffer.write(f"o {_one_line(object_name)}\n")
+        for color, triangles in groups:
+            if color is not None:
+                buffer.write(f"usemtl {material_name(color)}\n")
+            if triangles.size:
+                np.savetxt(buffer, rows[triangles], fmt=fmt)
     return buffer.getvalue().encode("utf-8")
+
+
+def with_material_library(data: bytes, library: str) -> bytes:
+    """OBJ ``data`` (from :func:`write`) with its ``mtllib`` line naming ``library`` (the CLI's ``a.mtl``)."""
+    head, sep, rest = data.partition(b"\n")
+    second, sep2, tail = rest.partition(b"\n")
+    if not second.startswith(MTLLIB.encode()):
+        return data
+    return head + sep + (MTLLIB + library).encode("utf-8") + sep2 + tail
 
 
 def _lines(data: bytes) -> Iterator[bytes]:
@@ -105,8 +157,23 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
 
 
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    """:func:`write`: one ``o`` object per placed instance (named like its node), a ``usemtl`` per colour.
+
+    With colours, the MTL text is the companion ``"mtl"`` (:attr:`Written.companions`) and the
+    OBJ's ``mtllib`` line names ``<document name>.mtl`` (the CLI renames both after its output).
+    """
     mesh, model = scene.flat, scene.model
-    return Written(write(mesh, model.name))
+    objects = []
+    colors: dict[Color, None] = {}
+    for piece in scene.pieces():
+        groups = [(color, triangles + piece.triangles.start)
+                  for color, triangles in triangle_colors(piece.instance.part, piece.mesh, piece.instance.color)]
+        colors.update((color, None) for color, _ in groups if color is not None)
+        objects.append((model.node(piece.instance.path[-1]).name, groups))
+    if not colors:
+        return Written(write(mesh, model.name, None if model.is_single else objects))
+    library = _one_line(model.name).replace(" ", "_").replace("/", "_") + ".mtl"
+    return Written(write(mesh, model.name, objects, library), companions={"mtl": material_library(list(colors))})
 
 
 HANDLERS = {"obj": Handler("mesh", read=read, write=write_file)}

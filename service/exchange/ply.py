@@ -20,10 +20,10 @@ from service.errors import ExchangeError
 from service.mesh import MeshData
 
 from .registry import Handler, Written
+from .scene import MeshScene, flat_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
-    from .scene import MeshScene
 
 _TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
@@ -35,8 +35,8 @@ _TYPES = {
 MAX_ELEMENTS = 50_000_000
 
 
-def write(mesh: MeshData, name: str, ascii: bool = False) -> bytes:
-    """PLY bytes of ``mesh``."""
+def write(mesh: MeshData, name: str, ascii: bool = False, colors: NDArray[np.uint8] | None = None) -> bytes:
+    """PLY bytes of ``mesh``; ``colors`` ((n, 3) uint8 sRGB, optional) as vertex ``red``/``green``/``blue``."""
     has_normals = mesh.normals is not None
     header = ["ply", "format ascii 1.0" if ascii else "format binary_little_endian 1.0",
               # the header is ASCII: other characters of the name become '?'
@@ -45,25 +45,36 @@ def write(mesh: MeshData, name: str, ascii: bool = False) -> bytes:
               "property double x", "property double y", "property double z"]
     if has_normals:
         header += ["property float nx", "property float ny", "property float nz"]
+    if colors is not None:
+        header += ["property uchar red", "property uchar green", "property uchar blue"]
     header += [f"element face {mesh.triangles.shape[0]}", "property list uchar int vertex_indices", "end_header"]
     head = ("\n".join(header) + "\n").encode("ascii")
     if ascii:
         buffer = io.StringIO()
+        columns = [mesh.vertices]
+        fmt = "%.17g %.17g %.17g"
         if has_normals:
-            np.savetxt(buffer, np.concatenate((mesh.vertices, mesh.normals), axis=1),  # type: ignore[arg-type]
-                       fmt="%.17g %.17g %.17g %.9g %.9g %.9g")
-        else:
-            np.savetxt(buffer, mesh.vertices, fmt="%.17g %.17g %.17g")
+            columns.append(mesh.normals)  # type: ignore[arg-type]
+            fmt += " %.9g %.9g %.9g"
+        if colors is not None:
+            columns.append(colors.astype(np.float64))
+            fmt += " %d %d %d"
+        np.savetxt(buffer, np.concatenate(columns, axis=1), fmt=fmt)
         np.savetxt(buffer, mesh.triangles, fmt="3 %d %d %d")
         return head + buffer.getvalue().encode("ascii")
     fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
     if has_normals:
         fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
+    if colors is not None:
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
     vertices = np.zeros(mesh.vertices.shape[0], dtype=fields)
     for k, axis in enumerate("xyz"):
         vertices[axis] = mesh.vertices[:, k]
         if has_normals:
             vertices["n" + axis] = mesh.normals[:, k]  # type: ignore[index]
+    if colors is not None:
+        for k, channel in enumerate(("red", "green", "blue")):
+            vertices[channel] = colors[:, k]
     faces = np.zeros(mesh.triangles.shape[0], dtype=[("n", "u1"), ("v", "<i4", 3)])
     faces["n"] = 3
     faces["v"] = mesh.triangles
@@ -269,9 +280,27 @@ def _finish(vertices: NDArray[np.float64] | None, triangles: NDArray[np.int64]) 
     return vertices, triangles
 
 
+def vertex_colors(scene: MeshScene) -> NDArray[np.uint8] | None:
+    """(n, 3) uint8 sRGB of each vertex of ``scene.flat``: the colour of a triangle using it.
+
+    A vertex shared by triangles of different colours (a face-colour boundary) takes one of them;
+    a vertex of no coloured triangle is white (glTF's and most viewers' default). None when the
+    document has no colour at all.
+    """
+    triangle = flat_colors(scene)
+    if triangle is None:
+        return None
+    colors = np.full((scene.flat.vertices.shape[0], 3), 255, dtype=np.uint8)
+    coloured = ~np.isnan(triangle[:, 0])
+    values = np.rint(triangle[coloured] * 255).astype(np.uint8)
+    for corner in range(3):
+        colors[scene.flat.triangles[coloured, corner]] = values
+    return colors
+
+
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
-    mesh, model = scene.flat, scene.model
-    return Written(write(mesh, model.name, options.ascii))
+    """:func:`write` of every instance placed, with vertex colours when the document has colours."""
+    return Written(write(scene.flat, scene.model.name, options.ascii, vertex_colors(scene)))
 
 
 HANDLERS = {"ply": Handler("mesh", read=read, write=write_file)}

@@ -35,6 +35,11 @@ from .formats import FORMATS
 HandlerKind = Literal["brep", "mesh", "model"]
 
 
+#: The key under which the export pipeline hands a writer's companions to
+#: :func:`service.exchange.export_model` (taken out of the report there: :attr:`ExportResult.companions`).
+COMPANIONS = "companions"
+
+
 @dataclass(frozen=True)
 class Written:
     """What a writer made: the bytes, and what the export's report learns from writing them.
@@ -48,12 +53,15 @@ class Written:
     rounding : float
         Mesh formats: how far the written coordinates moved from the mesh's (mm; float32 and text
         formats round), added to the reported deviation; NaN when it could not be measured.
+    companions : mapping of str to bytes
+        Files that go beside the output, by extension (OBJ: ``{"mtl": ...}``, its materials).
     """
 
     data: bytes
     report: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     rounding: float = 0.0
+    companions: Mapping[str, bytes] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -63,6 +71,9 @@ class Handler:
     kind: HandlerKind
     read: Callable[..., Any] | None = None
     write: Callable[..., Written] | None = None
+    #: A mesh format with a tree (GLB, 3MF): ``read_scene(data) -> SceneRead | None``
+    #: (:class:`service.exchange.scene.SceneRead`; None: read it flat with ``read``).
+    read_scene: Callable[..., Any] | None = None
 
 
 _FOUND: dict[str, Handler] = {}

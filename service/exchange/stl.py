@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import re
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -36,20 +37,31 @@ def facet_normals(corners: NDArray[np.float64]) -> NDArray[np.float64]:
     return cross / np.where(length == 0.0, 1.0, length)
 
 
-def write(mesh: MeshData, name: str, ascii: bool = False) -> bytes:
-    """STL bytes of ``mesh`` (binary unless ``ascii``)."""
+def _solid_name(name: str) -> str:
+    """ASCII STL is ASCII, and its solid name one word: other characters become '?', spaces '_'."""
+    return re.sub(r"\s+", "_", name.strip()).encode("ascii", "replace").decode("ascii") or "knotwork"
+
+
+def write(mesh: MeshData, name: str, ascii: bool = False,
+          solids: Sequence[tuple[str, slice]] | None = None) -> bytes:
+    """STL bytes of ``mesh`` (binary unless ``ascii``).
+
+    ``solids`` (ASCII only): ``(name, triangle range)`` of each ``solid ... endsolid`` block, in
+    order and covering every triangle; None writes one solid named ``name``.
+    """
     corners = mesh.vertices[mesh.triangles]
     normals = facet_normals(corners)
     if ascii:
-        # ASCII STL is ASCII, and its solid name one word: other characters become '?', spaces '_'.
-        safe = re.sub(r"\s+", "_", name.strip()).encode("ascii", "replace").decode("ascii") or "knotwork"
         rows = np.concatenate((normals, corners.reshape(-1, 9)), axis=1)
         template = ("facet normal %.9g %.9g %.9g\n outer loop\n  vertex %.17g %.17g %.17g\n"
                     "  vertex %.17g %.17g %.17g\n  vertex %.17g %.17g %.17g\n endloop\nendfacet")
         buffer = io.StringIO()
-        buffer.write(f"solid {safe}\n")
-        np.savetxt(buffer, rows, fmt=template)
-        buffer.write(f"endsolid {safe}\n")
+        for solid, triangles in solids if solids is not None else [(name, slice(0, rows.shape[0]))]:
+            safe = _solid_name(solid)
+            buffer.write(f"solid {safe}\n")
+            if triangles.stop > triangles.start:
+                np.savetxt(buffer, rows[triangles], fmt=template)
+            buffer.write(f"endsolid {safe}\n")
         return buffer.getvalue().encode("ascii")
     facets = np.zeros(corners.shape[0], dtype=_FACET)
     facets["normal"] = normals
@@ -113,9 +125,13 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
 
 
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
-    """:func:`write`; binary STL rounds coordinates to float32 (measured)."""
+    """:func:`write`: ASCII STL has one solid per placed instance (named like its node); binary STL rounds
+    coordinates to float32 (measured)."""
     mesh, model = scene.flat, scene.model
-    data = write(mesh, model.name, options.ascii)
+    solids = None
+    if options.ascii and not model.is_single:
+        solids = [(model.node(p.instance.path[-1]).name, p.triangles) for p in scene.pieces()]
+    data = write(mesh, model.name, options.ascii, solids)
     return Written(data, rounding=0.0 if options.ascii else float32_rounding(mesh.vertices))
 
 

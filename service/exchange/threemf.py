@@ -19,6 +19,7 @@ expansion or network access.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import lzma
 import struct
@@ -35,7 +36,7 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Color
+from service.model import Color, ModelError, similarity
 
 from .limits import (
     MAX_INFLATION_RATIO,
@@ -45,7 +46,7 @@ from .limits import (
     MIN_UNZIPPED_ALLOWANCE,
 )
 from .registry import Handler, Written
-from .scene import MeshScene, triangle_colors
+from .scene import MeshScene, ReadNode, ReadPart, SceneRead, settle_colors, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -265,6 +266,17 @@ def _inflate(archive: zipfile.ZipFile, name: str, budget: _Inflation) -> bytes:
 
 def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Vertices (mm) and triangles of every build item of 3MF ``data``."""
+    root = _model_root(data)
+    try:
+        return _build(root)
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        if isinstance(exc, ExchangeError):
+            raise
+        raise ExchangeError(f"the 3MF model is malformed ({type(exc).__name__}: {exc})", "file") from None
+
+
+def _model_root(data: bytes) -> Any:
+    """The parsed 3D model part of 3MF ``data`` (the zip's directory and inflation checked first)."""
     if len(data) == 0:
         raise ExchangeError("the file is empty", "file")
     _check_directory(data)
@@ -294,12 +306,7 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         except (zipfile.BadZipFile, etree.XMLSyntaxError, KeyError, OSError, EOFError, NotImplementedError,
                 RuntimeError, zlib.error, lzma.LZMAError) as exc:
             raise ExchangeError(f"the 3MF file is malformed ({type(exc).__name__}: {exc})", "file") from None
-    try:
-        return _build(root)
-    except ExchangeError:
-        raise
-    except (KeyError, ValueError, TypeError, IndexError) as exc:
-        raise ExchangeError(f"the 3MF model is malformed ({type(exc).__name__}: {exc})", "file") from None
+    return root
 
 
 def _transform(text: str | None, what: str) -> NDArray[np.float64]:
@@ -415,9 +422,169 @@ def _build(root: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     return all_vertices, np.concatenate(triangles)
 
 
+def _display_colors(resources: Any, q: str) -> dict[tuple[str, int], Color]:
+    """The sRGB colour of each ``(basematerials id, index)`` (``displaycolor`` ``#RRGGBB[AA]``)."""
+    colors: dict[tuple[str, int], Color] = {}
+    for group in resources.iter(q + "basematerials"):
+        for index, base in enumerate(group.iter(q + "base")):
+            text = str(base.get("displaycolor", ""))
+            if len(text) in (7, 9) and text.startswith("#"):
+                try:
+                    red, green, blue = (int(text[k:k + 2], 16) / 255 for k in (1, 3, 5))
+                except ValueError:
+                    continue
+                colors[(str(group.get("id")), index)] = (red, green, blue)
+    return colors
+
+
+def read_scene(data: bytes) -> SceneRead | None:
+    """The tree of 3MF ``data``: mesh objects -> parts, components objects -> assemblies, the build -> the root.
+
+    Checked as :func:`read` is (the same zip checks and bounds; each mesh object read once, the
+    placements bounded). A components object holding exactly one mesh object is one instance node
+    (the form :func:`write_scene` writes for a node). A mesh object's colour is its object-level
+    base material, else that of most of its triangles. None when a transform is not a placement
+    (the file is then read flat).
+    """
+    root = _model_root(data)
+    ns = root.nsmap.get(None, CORE)
+    q = f"{{{ns}}}"
+    scale = _UNITS_MM.get(root.get("unit", "millimeter"))
+    if scale is None:
+        raise ExchangeError(f"unknown 3MF unit {str(root.get('unit'))[:40]!r}", "file")
+    resources = root.find(q + "resources")
+    if resources is None:
+        raise ExchangeError("the 3MF model has no resources", "file")
+    objects: dict[str, Any] = {}
+    for obj in resources.iter(q + "object"):
+        object_id = obj.get("id")
+        if object_id in objects:
+            raise ExchangeError(f"the 3MF model has two objects with id {str(object_id)[:40]!r}", "file")
+        objects[object_id] = obj
+    colors = _display_colors(resources, q)
+    parts: list[ReadPart] = []
+    part_of: dict[str, int] = {}
+    # Mesh objects with the same vertices and triangles are one part (write_scene copies a part
+    # per instance colour): by content digest.
+    same: dict[bytes, int] = {}
+    object_color: dict[str, Color | None] = {}
+    shown: dict[int, Color | None] = {}
+    nodes: list[ReadNode | None] = []
+    children_of: list[list[int]] = []
+    placed = {"triangles": 0, "placements": 0}
+    units = np.diag([scale, scale, scale, 1.0])
+
+    def part(object_id: str, obj: Any) -> int | None:
+        if object_id not in part_of:
+            mesh = obj.find(q + "mesh")
+            vertex_node, triangle_node = mesh.find(q + "vertices"), mesh.find(q + "triangles")
+            points = _numbers([] if vertex_node is None else list(vertex_node.iter(q + "vertex")), ("x", "y", "z"),
+                              np.float64, "vertex")
+            elements = [] if triangle_node is None else list(triangle_node.iter(q + "triangle"))
+            tris = _numbers(elements, ("v1", "v2", "v3"), np.int64, "triangle")
+            if tris.size and tris.max() >= points.shape[0]:
+                raise ExchangeError(f"a 3MF triangle refers to vertex {int(tris.max())}, object "
+                                    f"{object_id[:40]!r} has {points.shape[0]}", "file")
+            if tris.shape[0] == 0:
+                return None
+            color = colors.get((str(obj.get("pid")), _index(obj.get("pindex"))))
+            if color is None:
+                shown = [colors.get((str(t.get("pid", obj.get("pid"))), _index(t.get("p1")))) for t in elements]
+                counted = [c for c in shown if c is not None]
+                color = max(set(counted), key=counted.count) if counted else None
+            name = obj.get("name")
+            object_color[object_id] = color
+            digest = hashlib.sha256(points.tobytes() + b"|" + tris.tobytes()).digest()
+            if digest not in same:
+                same[digest] = len(parts)
+                parts.append(ReadPart(str(name) if name is not None else None, points * scale, tris, color))
+            part_of[object_id] = same[digest]
+        return part_of[object_id]
+
+    def add(node: ReadNode | None, parent: int) -> int:
+        nodes.append(node)
+        children_of.append([])
+        if parent >= 0:
+            children_of[parent].append(len(nodes) - 1)
+        return len(nodes) - 1
+
+    def place(object_id: Any, matrix: NDArray[np.float64], parent: int, depth: int) -> None:
+        placed["placements"] += 1
+        if depth > 32 or placed["placements"] > MAX_3MF_PLACEMENTS:
+            raise ExchangeError("the 3MF components nest too deeply (or cyclically) or place objects too often",
+                                "file")
+        if object_id is None or object_id not in objects:
+            raise ExchangeError(f"the 3MF build refers to a missing object {str(object_id)[:40]!r}", "file")
+        obj = objects[object_id]
+        # Millimetres: a transform's translation is in the file's unit.
+        local = units @ matrix @ np.linalg.inv(units)
+        similarity(local)
+        name = obj.get("name")
+        name = str(name) if name is not None else None
+        components = obj.find(q + "components")
+        listed = [] if components is None else list(components.iter(q + "component"))
+        if obj.find(q + "mesh") is not None:
+            found = part(object_id, obj)
+            if found is not None:
+                placed["triangles"] += int(parts[found].triangles.shape[0])
+                if placed["triangles"] > MAX_TRIANGLES:
+                    raise ExchangeError(f"the 3MF build places more than {MAX_TRIANGLES} triangles", "file")
+                at = add(ReadNode(parts[found].name if name is None else name, local, part=found), parent)
+                shown[at] = object_color[object_id]
+            return
+        only = objects.get(listed[0].get("objectid")) if len(listed) == 1 else None
+        if only is not None and only.find(q + "mesh") is not None and only.find(q + "components") is None:
+            inner = _transform(listed[0].get("transform"), "component")
+            found = part(listed[0].get("objectid"), only)
+            if found is not None:
+                placed["triangles"] += int(parts[found].triangles.shape[0])
+                if placed["triangles"] > MAX_TRIANGLES:
+                    raise ExchangeError(f"the 3MF build places more than {MAX_TRIANGLES} triangles", "file")
+                combined = units @ (matrix @ inner) @ np.linalg.inv(units)
+                similarity(combined)
+                at = add(ReadNode(name, combined, part=found), parent)
+                shown[at] = object_color[listed[0].get("objectid")]
+                return
+        at = add(ReadNode(name, local), parent)
+        for component in listed:
+            place(component.get("objectid"), _transform(component.get("transform"), "component"), at, depth + 1)
+
+    build = root.find(q + "build")
+    if build is None:
+        raise ExchangeError("the 3MF model has no build section", "file")
+    items = list(build.iter(q + "item"))
+    try:
+        if len(items) == 1:
+            place(items[0].get("objectid"), _transform(items[0].get("transform"), "build item"), -1, 0)
+        else:
+            top = add(None, -1)
+            for item in items:
+                place(item.get("objectid"), _transform(item.get("transform"), "build item"), top, 1)
+    except ModelError:
+        return None
+    if not parts:
+        return None
+    nodes, parts = settle_colors(nodes, parts, shown)
+    title = next((m.text for m in root.iter(q + "metadata") if m.get("name") == "Title"), None)
+    out = []
+    for k, found_node in enumerate(nodes):
+        entry = found_node or ReadNode(title if isinstance(title, str) else None, np.eye(4))
+        out.append(ReadNode(entry.name, entry.transform, entry.color, tuple(children_of[k]), entry.part))
+    return SceneRead(tuple(out), tuple(parts), 0)
+
+
+def _index(value: Any) -> int:
+    """A property index attribute as an int (-1 when absent or not a small integer)."""
+    try:
+        index = int(value)
+    except (TypeError, ValueError):
+        return -1
+    return index if 0 <= index < 2**31 else -1
+
+
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     """:func:`write_scene` (coordinates written exactly: shortest float64 repr)."""
     return Written(write_scene(scene, options.timestamp))
 
 
-HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file)}
+HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}
