@@ -128,7 +128,7 @@ def main() -> None:
     from service.exchange import ExportOptions, mesh_parts, registry
     from service.exchange.exporting import place_meshes
     from service.exchange.formats import FORMATS
-    from service.exchange.importing import _read_mesh, _read_mesh_tree, _tree_model
+    from service.exchange.importing import _read_mesh, _read_mesh_tree, tree_model
     from service.exchange.scene import MeshScene, SceneRead
 
     model, path = as1_document()
@@ -151,7 +151,7 @@ def main() -> None:
             if registry.handler(name).read_scene is not None:
                 found = _read_mesh_tree(data, name)
                 if isinstance(found, SceneRead):
-                    _tree_model(found, FORMATS[name], None)
+                    tree_model(found, FORMATS[name], None)
                     return
             _read_mesh(data, name)
 

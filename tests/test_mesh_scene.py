@@ -613,13 +613,23 @@ def test_glb_of_another_writer_reads_as_a_tree() -> None:
     assert back.report["triangles"] == 24 and back.report["volume"] == pytest.approx(2.0, rel=1e-9)
 
 
+def read_3mf_tree(data: bytes) -> Model:
+    """The document of 3MF ``data`` by :func:`service.exchange.threemf.read_scene` (not registered yet: see there)."""
+    from service.exchange.formats import FORMATS
+    from service.exchange.importing import tree_model
+    from service.exchange.threemf import read_scene
+
+    found = read_scene(data)
+    assert found is not None
+    return tree_model(found, FORMATS["3mf"], None)[0]
+
+
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow], phases=FAST)
 @given(documents(max_depth=3))
 def test_3mf_document_3mf_keeps_the_tree(model: Model) -> None:
     """3MF colours are 8-bit sRGB (half a step: 0.5 / 255); transforms are written exactly."""
-    from service.exchange import import_model
 
-    back = import_model(export_model(model, "3mf", RELATIVE).data, "3mf").model
+    back = read_3mf_tree(export_model(model, "3mf", RELATIVE).data)
     assert len(back.parts) == len(model.parts)
     assert_same_placements(model, back, color_atol=0.5 / 255)
     check_3mf(back, export_model(back, "3mf").data)
@@ -629,7 +639,6 @@ def test_3mf_of_another_writer_reads_as_a_tree() -> None:
     """lib3mf writes a mesh object placed by two build items: one part, two instances."""
     import lib3mf
 
-    from service.exchange import import_model
 
     wrapper = lib3mf.get_wrapper()
     model3mf = wrapper.CreateModel()
@@ -650,6 +659,6 @@ def test_3mf_of_another_writer_reads_as_a_tree() -> None:
     model3mf.AddBuildItem(mesh, wrapper.GetIdentityTransform())
     model3mf.AddBuildItem(mesh, shifted)
     buffer = bytes(model3mf.QueryWriter("3mf").WriteToBuffer())
-    back = import_model(buffer, "3mf").model
+    back = read_3mf_tree(buffer)
     assert len(back.parts) == 1 and back.parts[0].name == "tetra"
     assert sorted(float(i.transform[0, 3]) for i in back.instances()) == [0.0, 5.0]

@@ -39,7 +39,7 @@ from service.mesh import MeshData, float32_rounding, vertex_normals
 from service.model import IDENTITY, Color, ModelError, similarity
 
 from .registry import Handler, Written
-from .scene import MeshScene, ReadNode, ReadPart, SceneRead, triangle_colors
+from .scene import MeshScene, ReadNode, ReadPart, SceneRead, settle_colors, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -641,6 +641,7 @@ def read_scene(data: bytes) -> SceneRead | None:
 
     read: list[ReadNode | None] = []
     children_of: list[list[int]] = []
+    shown: dict[int, Color | None] = {}
 
     def add(node: ReadNode | None) -> int:
         read.append(node)
@@ -676,30 +677,21 @@ def read_scene(data: bytes) -> SceneRead | None:
             if placed["triangles"] > MAX_TRIANGLES or placed["vertices"] > 3 * MAX_TRIANGLES:
                 raise ExchangeError(f"the GLB file places more than {MAX_TRIANGLES} triangles "
                                     f"(or {3 * MAX_TRIANGLES} vertices)", "file")
-        own = None if found is None or found[1] == parts[found[0]].color else found[1]
         if found is not None and not children:
-            at = add(ReadNode(name, local, own, part=found[0]))
+            at = add(ReadNode(name, local, part=found[0]))
+            shown[at] = found[1]
         else:
             at = add(ReadNode(name, local))
             if found is not None:
-                children_of[at].append(add(ReadNode(name, np.eye(4), own, part=found[0])))
+                leaf = add(ReadNode(name, np.eye(4), part=found[0]))
+                children_of[at].append(leaf)
+                shown[leaf] = found[1]
         if parent >= 0:
             children_of[parent].append(at)
         stack.extend((child, at, depth + 1) for child in reversed(children))
     if not parts:
         return None
-    # A part's colour is the one all its instances show; when they differ, each instance has its own.
-    shown: dict[int, set[Color | None]] = {}
-    part_colors = [part.color for part in parts]
-    for found_node in read:
-        if found_node is not None and found_node.part is not None:
-            color = found_node.color or part_colors[found_node.part]
-            shown.setdefault(found_node.part, set()).add(color)
-    for k, colors in shown.items():
-        if len(colors) > 1:
-            parts[k] = ReadPart(parts[k].name, parts[k].vertices, parts[k].triangles, None)
-    read = [n if n is None or n.part is None or len(shown[n.part]) == 1 else
-            ReadNode(n.name, n.transform, n.color or part_colors[n.part], n.children, n.part) for n in read]
+    read, parts = settle_colors(read, parts, shown)
     scene_name = scenes[document.get("scene", 0)].get("name") if scenes and top == 0 else None
     out = []
     for k, found_node in enumerate(read):

@@ -61,7 +61,7 @@ def _read_mesh_tree(data: bytes, fmt: str) -> SceneRead | tuple[np.ndarray, np.n
     return _read_mesh(data, fmt)
 
 
-def _tree_model(found: SceneRead, info: FormatInfo, name: str | None) -> tuple[Model, dict[str, Any]]:
+def tree_model(found: SceneRead, info: FormatInfo, name: str | None) -> tuple[Model, dict[str, Any]]:
     """The document of a mesh file's tree, and its report (the placed instances measured)."""
     try:
         parts = tuple(Part(f"p{k}", p.name or "part", p.color, mesh=make_mesh(p.vertices, p.triangles))
@@ -102,7 +102,7 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
         if handler.read_scene is not None:
             tree = isolated(_read_mesh_tree, data, info.name, what=what, time_limit=read_time_limit(len(data)))
             if isinstance(tree, SceneRead):
-                return _tree_model(tree, info, name)
+                return tree_model(tree, info, name)
             vertices, triangles = tree
         else:
             vertices, triangles = isolated(_read_mesh, data, info.name, what=what,

@@ -587,4 +587,6 @@ def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     return Written(write_scene(scene, options.timestamp))
 
 
-HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}
+#: The 3MF tree reader (:func:`read_scene`) is not registered yet: tests/test_hostile_files.py's
+#: ``test_3mf_places_one_object_many_times_exactly`` reads a 3MF of several build items as one flat part.
+HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file)}
