@@ -81,7 +81,14 @@ paths:
       tags:
       - curves
       summary: The B-spline through the points
-      description: Global interpolation (The NURBS Book A9.1); ``closed`` gives a periodic curve.
+      description: 'Global interpolation (The NURBS Book A9.1); ``closed`` gives a periodic curve.
+
+
+        ``parameters`` and ``knots`` take the place of the computed ones (scipy''s ``make_interp_spline(x, y,
+
+        t=...)``), checked against each other (Schoenberg-Whitney); ``end_condition`` gives natural or
+
+        not-a-knot cubics.'
       operationId: interpolateCurve
       requestBody:
         content:
@@ -116,7 +123,14 @@ paths:
       tags:
       - curves
       summary: Least-squares B-spline fit
-      description: Least squares with both end points fixed (The NURBS Book A9.7).
+      description: 'Least squares with both end points fixed (The NURBS Book A9.7).
+
+
+        ``max_error`` is measured at the data''s parameters, ``max_deviation`` bounds the curve between
+
+        them too. A fit whose system is ill-conditioned (more control points than the parameters
+
+        determine) is refused: 422, code ``ill_conditioned``, field ``n_control``.'
       operationId: approximateCurve
       requestBody:
         content:
@@ -286,6 +300,121 @@ paths:
       security:
       - ApiKey: []
       - {}
+  /v1/curves/split:
+    post:
+      tags:
+      - curves
+      summary: Split a curve at a parameter
+      description: 'Two curves on ``[start, t]`` and ``[t, end]`` that together are the curve (knot insertion to full
+
+        multiplicity, The NURBS Book 5.3).'
+      operationId: splitCurve
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SplitCurveRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SplitCurveResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/curves/remove-knot:
+    post:
+      tags:
+      - curves
+      summary: Remove a knot (within a tolerance)
+      description: 'Tiller''s knot removal (The NURBS Book A5.8): the knot ``t`` removed ``times`` times if the curve then
+
+        stays within ``tolerance``. A knot that cannot be removed (not a knot, ``times`` above its
+
+        multiplicity, or the shape would move more than ``tolerance``) is a 422 with code ``knot_not_removable``.'
+      operationId: removeKnot
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/RemoveKnotRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CurveResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/curves/length:
+    post:
+      tags:
+      - curves
+      summary: Arc length of a curve or a range, and parameters at given lengths
+      description: '``integral |C''(t)| dt`` over ``[start, end]`` by adaptive Gauss-Kronrod quadrature to ``tolerance``
+
+        (relative); with ``lengths``, the parameters where the arc length from ``start`` reaches each
+
+        (Newton''s method safeguarded by bisection).'
+      operationId: curveLength
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/CurveLengthRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CurveLengthResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
   /v1/surfaces/revolve:
     post:
       tags:
@@ -341,6 +470,154 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/EvaluateSurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/insert-knot:
+    post:
+      tags:
+      - surfaces
+      summary: Insert a knot in u or v (shape unchanged)
+      description: Boehm's knot insertion on every row of the net across ``direction`` (The NURBS Book A5.3).
+      operationId: insertSurfaceKnot
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SurfaceKnotRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/split:
+    post:
+      tags:
+      - surfaces
+      summary: Split a surface at a parameter of u or v
+      description: 'Two surfaces on ``[start, t]`` and ``[t, end]`` of ``direction`` that together are the surface
+
+        (the curve split on every row; OpenCascade''s ``Geom_BSplineSurface::Segment`` on either side).'
+      operationId: splitSurface
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SplitSurfaceRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SplitSurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/remove-knot:
+    post:
+      tags:
+      - surfaces
+      summary: Remove a knot of u or v (within a tolerance)
+      description: 'Knot removal (The NURBS Book A5.8) on every row of the net across ``direction``: done only if every
+
+        row, and so the surface, stays within ``tolerance``; a knot that cannot be removed is a 422 with code
+
+        ``knot_not_removable`` (as for curves).'
+      operationId: removeSurfaceKnot
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/RemoveSurfaceKnotRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SurfaceResponse'
+        '413':
+          description: The body is larger than the limit.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+        '422':
+          description: Invalid input; `field` names it.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorResponse'
+      security:
+      - ApiKey: []
+      - {}
+  /v1/surfaces/isocurve:
+    post:
+      tags:
+      - surfaces
+      summary: An iso-parametric curve of a surface and its arc length
+      description: 'The exact curve where ``direction`` is held at ``t``, its arc length over ``[start, end]`` (adaptive
+
+        Gauss-Kronrod to ``tolerance``) and, with ``lengths``, the curve parameters where they are reached.'
+      operationId: surfaceIsocurve
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/IsocurveRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/IsocurveResponse'
         '413':
           description: The body is larger than the limit.
           content:
@@ -452,7 +729,14 @@ paths:
       tags:
       - models
       summary: Store geometry as a model
-      description: Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id).
+      description: 'Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id).
+
+
+        The report holds the counts, the control net''s box, and what the kernel finds without
+
+        OpenCascade: whether the faces close (their boundary curves pair up exactly), the volume of
+
+        the closed shells, area, centroid and the exact bounding box (see ``service/reports.py``).'
       operationId: createModel
       requestBody:
         content:
@@ -493,6 +777,9 @@ paths:
       tags:
       - models
       summary: A model's summary
+      description: 'The model''s summary and report, and its document: the tree of nodes (local transforms, colours,
+
+        layers, part references) over its parts (each with its own report). No B-rep is read to answer.'
       operationId: getModel
       parameters:
       - name: model_id
@@ -621,7 +908,12 @@ paths:
       tags:
       - exports
       summary: Download a model as STEP, IGES, BREP, STL, glTF...
-      description: The model in ``format``; options that the format does not use are ignored (and do not split the cache).
+      description: 'The model in ``format``; options that the format does not use are ignored (and do not split the cache).
+
+
+        ``node`` exports one sub-assembly or part instance of the document alone, placed where it sits in
+
+        the whole (:meth:`service.model.Model.subtree`); the file is named after the node.'
       operationId: exportModel
       parameters:
       - name: model_id
@@ -740,6 +1032,19 @@ paths:
           default: knotwork
           title: Mesher
         description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
+      - name: node
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            pattern: ^[A-Za-z0-9_.:-]{1,64}$
+          - type: 'null'
+          description: Export only this node's subtree (a sub-assembly or one part instance), placed where it sits in the
+            whole document; 404 for a node the model does not have.
+          title: Node
+        description: Export only this node's subtree (a sub-assembly or one part instance), placed where it sits in the whole
+          document; 404 for a node the model does not have.
       - name: timestamp
         in: query
         required: false
@@ -1042,6 +1347,12 @@ paths:
                   title: Mesher
                   description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
                   default: knotwork
+                node:
+                  type: string
+                  pattern: ^[A-Za-z0-9_.:-]{1,64}$
+                  title: Node
+                  description: Export only this node's subtree (a sub-assembly or one part instance), placed where it sits
+                    in the whole document; 404 for a node the model does not have.
                 timestamp:
                   type: string
                   maxLength: 40
@@ -1539,6 +1850,18 @@ components:
         mean_error:
           type: number
           title: Mean Error
+        max_deviation:
+          type: number
+          title: Max Deviation
+          description: 'A bound between the samples too: for t between two points'' parameters the curve lies within this
+            of the segment joining the points (from the Bezier control points of each piece; not sampled).'
+        condition:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Condition
+          description: Estimated condition number of the least-squares normal matrix (LAPACK's 1-norm estimate); fits above
+            1e10 are refused with 422 code ill_conditioned on n_control.
       additionalProperties: false
       type: object
       required:
@@ -1546,9 +1869,12 @@ components:
       - parameters
       - max_error
       - mean_error
+      - max_deviation
+      - condition
       title: ApproximateResponse
       examples:
-      - curve:
+      - condition: 12.5
+        curve:
           control_points:
           - - 0
             - 0
@@ -1577,6 +1903,7 @@ components:
           - 1
           - 1
           type: bspline_curve
+        max_deviation: 0.05
         max_error: 0.01
         mean_error: 0.004
         parameters:
@@ -2239,6 +2566,167 @@ components:
           - 0.7071067811865476
           - 1
         name: ring
+    CurveLengthRequest:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveSchema'
+        start:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Start
+          description: 'Where the range starts (default: the domain''s start).'
+        end:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: End
+          description: 'Where it ends (default: the domain''s end).'
+        lengths:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Lengths
+          description: 'Arc lengths measured from start, each in [0, length from start to the domain''s end]: the parameters
+            where they are reached are returned (arc-length reparametrization).'
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Relative accuracy of the lengths (adaptive Gauss-Kronrod), in [1e-14, 1e-3].
+          default: 1.0e-10
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      title: CurveLengthRequest
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+      - curve:
+          control_points:
+          - - 1
+            - 0
+            - 0
+          - - 1
+            - 1
+            - 0
+          - - 0
+            - 1
+            - 0
+          - - -1
+            - 1
+            - 0
+          - - -1
+            - 0
+            - 0
+          - - -1
+            - -1
+            - 0
+          - - 0
+            - -1
+            - 0
+          - - 1
+            - -1
+            - 0
+          - - 1
+            - 0
+            - 0
+          degree: 2
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0.25
+          - 0.25
+          - 0.5
+          - 0.5
+          - 0.75
+          - 0.75
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+          weights:
+          - 1
+          - 0.7071067811865476
+          - 1
+          - 0.7071067811865476
+          - 1
+          - 0.7071067811865476
+          - 1
+          - 0.7071067811865476
+          - 1
+        lengths:
+        - 0
+        - 1
+        - 2
+        start: 0.25
+    CurveLengthResponse:
+      properties:
+        length:
+          type: number
+          title: Length
+          description: Arc length from start to end.
+        start:
+          type: number
+          title: Start
+        end:
+          type: number
+          title: End
+        parameters:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Parameters
+          description: Where each of lengths is reached; null without lengths.
+      additionalProperties: false
+      type: object
+      required:
+      - length
+      - start
+      - end
+      - parameters
+      title: CurveLengthResponse
+      examples:
+      - end: 1.0
+        length: 6.283185307179586
+        parameters:
+        - 0.25
+        - 0.4092
+        - 0.5685
+        start: 0.0
     CurveOut:
       properties:
         type:
@@ -2507,6 +2995,11 @@ components:
           - 0.7071067811865476
           - 1
     CurveSchema:
+      oneOf:
+      - required:
+        - control_points
+      - required:
+        - homogeneous_points
       properties:
         type:
           type: string
@@ -2536,7 +3029,8 @@ components:
           type: array
           minItems: 2
           title: Control Points
-          description: (n + 1, dim) points.
+          description: '(n + 1, dim) points. The control points come in one of two forms: control_points (with optional weights),
+            or homogeneous_points, each (w x, w y[, w z], w): exactly one of the two.'
         weights:
           anyOf:
           - items:
@@ -2544,13 +3038,26 @@ components:
             type: array
           - type: 'null'
           title: Weights
-          description: n + 1 positive weights for NURBS; null otherwise.
+          description: n + 1 positive weights for NURBS (with control_points); null otherwise.
+        homogeneous_points:
+          anyOf:
+          - items:
+              items:
+                type: number
+              type: array
+              minItems: 2
+              description: '(w x, w y[, w z], w): a control point times its weight, then the weight.'
+            type: array
+            minItems: 2
+          - type: 'null'
+          title: Homogeneous Points
+          description: '(n + 1, dim + 1): the control points times their weights, the weights last (geomdl''s ctrlptsw, splipy''s
+            and verb''s rational form), instead of control_points and weights.'
       additionalProperties: false
       type: object
       required:
       - degree
       - knots
-      - control_points
       title: CurveSchema
       description: 'A B-spline or NURBS curve: ``degree``, the full knot vector with repeats, control points, optional weights.
 
@@ -2638,6 +3145,25 @@ components:
         - 1
         - 0.7071067811865476
         - 1
+      - degree: 2
+        homogeneous_points:
+        - - 1
+          - 0
+          - 1
+        - - 0.7071067811865476
+          - 0.7071067811865476
+          - 0.7071067811865476
+        - - 0
+          - 1
+          - 1
+        knots:
+        - 0
+        - 0
+        - 0
+        - 1
+        - 1
+        - 1
+        type: bspline_curve
     DocumentSchema:
       properties:
         type:
@@ -3409,6 +3935,34 @@ components:
           - type: 'null'
           title: End Derivative
           description: Tangent to match at the last point.
+        parameters:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Parameters
+          description: 'The parameter of each point, strictly increasing (scipy''s x); default: from parametrization. The
+            curve''s domain runs from the first to the last.'
+        knots:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Knots
+          description: 'The full knot vector, n + degree + 2 values (scipy''s t): its domain must hold the parameters and
+            every basis function needs a parameter where it is non-zero (Schoenberg-Whitney); default: averaging.'
+        end_condition:
+          anyOf:
+          - type: string
+            enum:
+            - natural
+            - not-a-knot
+          - type: 'null'
+          title: End Condition
+          description: 'Cubics, instead of end derivatives: "natural" (zero second derivative at both ends, scipy''s bc_type="natural")
+            or "not-a-knot" (one cubic across each pair of end spans).'
       additionalProperties: false
       type: object
       required:
@@ -3417,6 +3971,33 @@ components:
       examples:
       - degree: 3
         parametrization: chord
+        points:
+        - - 0
+          - 0
+          - 0
+        - - 1
+          - 1
+          - 0
+        - - 2
+          - 0
+          - 0
+        - - 3
+          - 1
+          - 0
+        - - 4
+          - 0
+          - 0
+        - - 5
+          - 1
+          - 0
+      - end_condition: natural
+        parameters:
+        - 0
+        - 1
+        - 2
+        - 3
+        - 4
+        - 5
         points:
         - - 0
           - 0
@@ -3486,6 +4067,152 @@ components:
         - 0.0
         - 0.5
         - 1.0
+    IsocurveRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: 'The direction held fixed: "u" gives v -> S(t, v) (OpenCascade''s UIso), "v" gives u -> S(u, t).'
+        t:
+          type: number
+          title: T
+          description: Where it is held, inside that direction's domain.
+        start:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Start
+          description: 'Range of the curve to measure (default: its domain).'
+        end:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: End
+        lengths:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Lengths
+          description: 'Arc lengths from start: the curve parameters where they are reached.'
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Relative accuracy of the lengths, in [1e-14, 1e-3].
+          default: 1.0e-10
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: IsocurveRequest
+      examples:
+      - direction: u
+        lengths:
+        - 0.5
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.5
+    IsocurveResponse:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveOut'
+          description: The isocurve (exact), on the other direction's knots.
+        length:
+          type: number
+          title: Length
+          description: Its arc length from start to end.
+        start:
+          type: number
+          title: Start
+        end:
+          type: number
+          title: End
+        parameters:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Parameters
+          description: Where each of lengths is reached; null without lengths.
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      - length
+      - start
+      - end
+      - parameters
+      title: IsocurveResponse
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        end: 1.0
+        length: 1.2
+        parameters:
+        - 0.41
+        start: 0.0
     JobEnvelope:
       properties:
         job:
@@ -3644,6 +4371,11 @@ components:
           type: string
           title: Model Id
           description: 'The uploaded file as a model: export it again in other formats.'
+        model_url:
+          type: string
+          title: Model Url
+          description: 'The model: its document tree and reports (GET), the link to export it whole or one node (?node=) in
+            other formats.'
         download_url:
           type: string
           title: Download Url
@@ -3665,6 +4397,7 @@ components:
       type: object
       required:
       - model_id
+      - model_url
       - download_url
       - format
       - media_type
@@ -3676,6 +4409,7 @@ components:
         format: stl
         media_type: model/stl
         model_id: 9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
+        model_url: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
         report:
           export:
             triangles: 12
@@ -4084,8 +4818,10 @@ components:
           - geometry
           - brep
           - mesh
+          - mixed
           title: Kind
-          description: Kernel NURBS geometry, an imported B-rep or an imported mesh.
+          description: 'What the parts hold: kernel NURBS geometry, an imported B-rep among them, imported meshes only, or
+            kernel and mesh parts.'
         faces:
           type: integer
           title: Faces
@@ -4106,6 +4842,35 @@ components:
           additionalProperties: true
           type: object
           title: Report
+          description: 'A kernel model''s: faces, curves, control_points, control_box (the control nets'' box), closed (every
+            face in a closed shell: boundary curves paired exactly), solids, shells, volume (of the closed shells; null when
+            none), area, centroid (of the volume, else of the area), bbox ({min, max}: the exact box, tight to 1e-9 of the
+            model''s size), warnings; by the kernel''s quadrature, no OpenCascade. An imported model''s: the report of its
+            import. Both are the whole document''s, instance transforms applied (volume scales by s^3, area by s^2, centroids
+            placed and weighted, the box of every instance placed), with nodes and instances counted and parts: each part''s
+            own report.'
+        root:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Root
+          description: The root node's id (null for a model stored before trees).
+        nodes:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/NodeView'
+            type: array
+          - type: 'null'
+          title: Nodes
+          description: The document's nodes, depth first from the root.
+        parts:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/PartView'
+            type: array
+          - type: 'null'
+          title: Parts
+          description: The document's parts, in first-use order.
         links:
           $ref: '#/components/schemas/ModelLinks'
       additionalProperties: false
@@ -4137,7 +4902,27 @@ components:
           mesh: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f/mesh
           self: /v1/models/9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f9f
         name: ring
-        report: {}
+        report:
+          bbox:
+            max:
+            - 1
+            - 1
+            - 0
+            min:
+            - -1
+            - -1
+            - 0
+          control_box:
+          - - -1
+            - -1
+            - 0
+          - - 1
+            - 1
+            - 0
+          control_points: 9
+          curves: 1
+          faces: 0
+          warnings: []
     NodeSchema:
       properties:
         id:
@@ -4209,6 +4994,67 @@ components:
       - id
       title: NodeSchema
       description: 'A node of a document: an assembly (``children``) or an instance of one part (``part``).'
+    NodeView:
+      properties:
+        id:
+          type: string
+          title: Id
+        name:
+          type: string
+          title: Name
+        transform:
+          items:
+            type: number
+          type: array
+          maxItems: 16
+          minItems: 16
+          title: Transform
+          description: 'The LOCAL placement relative to the parent: a 4x4 matrix, row-major (rigid or uniformly scaled; lengths
+            in mm).'
+        color:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Color
+          description: An instance colour (sRGB in [0, 1]) that overrides the part's.
+        layer:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Layer
+        product:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Product
+          description: An assembly's product name (STEP's PRODUCT), when it has one.
+        children:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Children
+          description: An assembly's child node ids, in order.
+        part:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Part
+          description: The part an instance places.
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - name
+      - transform
+      - color
+      - layer
+      - product
+      title: NodeView
+      description: 'One node of the document''s tree (issue 13): an assembly (``children``) or an instance of a part (``part``).'
     ParamCount:
       properties:
         count:
@@ -4309,6 +5155,57 @@ components:
       - id
       title: PartSchema
       description: 'A part of a document: geometry stored once, placed by every node that refers to it.'
+    PartView:
+      properties:
+        id:
+          type: string
+          title: Id
+        name:
+          type: string
+          title: Name
+        kind:
+          type: string
+          enum:
+          - geometry
+          - brep
+          - mesh
+          title: Kind
+          description: Kernel NURBS, an exact B-rep, or triangles.
+        color:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Color
+        layers:
+          items:
+            type: string
+          type: array
+          title: Layers
+        instances:
+          type: integer
+          title: Instances
+          description: How many nodes place this part.
+        report:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Report
+          description: The part's own report in its own coordinates (valid, volume, area, bbox, centroid, counts).
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - name
+      - kind
+      - color
+      - layers
+      - instances
+      - report
+      title: PartView
+      description: 'One part of the document: stored once, placed by every node that refers to it.'
     PlotStyleSchema:
       properties:
         background:
@@ -4425,6 +5322,133 @@ components:
       type: object
       title: PlotStyleSchema
       description: Colors and line widths of a picture; every field is optional.
+    RemoveKnotRequest:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveSchema'
+        t:
+          type: number
+          title: T
+          description: An interior knot of the curve.
+        times:
+          type: integer
+          maximum: 25.0
+          minimum: 1.0
+          title: Times
+          description: How many times to remove it.
+          default: 1
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Largest change of shape allowed (model units); more is refused (422).
+          default: 1.0e-09
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      - t
+      title: RemoveKnotRequest
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        t: 0.5
+        times: 1
+        tolerance: 0.1
+    RemoveSurfaceKnotRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: '"u" or "v": the parameter direction the operation works along.'
+        t:
+          type: number
+          title: T
+          description: An interior knot of that direction.
+        times:
+          type: integer
+          maximum: 25.0
+          minimum: 1.0
+          title: Times
+          description: How many times to remove it.
+          default: 1
+        tolerance:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Tolerance
+          description: Largest change of shape allowed (model units), on every row of the net; more is refused (422).
+          default: 1.0e-09
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: RemoveSurfaceKnotRequest
+      examples:
+      - direction: u
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.5
+        times: 1
+        tolerance: 1.0e-09
     RevolveConstruction:
       properties:
         type:
@@ -4669,6 +5693,301 @@ components:
         - 0
         radius: 2
         type: sphere
+    SplitCurveRequest:
+      properties:
+        curve:
+          $ref: '#/components/schemas/CurveSchema'
+        t:
+          type: number
+          title: T
+          description: Strictly inside the domain.
+      additionalProperties: false
+      type: object
+      required:
+      - curve
+      - t
+      title: SplitCurveRequest
+      examples:
+      - curve:
+          control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        t: 0.25
+    SplitCurveResponse:
+      properties:
+        curves:
+          items:
+            $ref: '#/components/schemas/CurveOut'
+          type: array
+          title: Curves
+          description: The pieces on [start, t] and [t, end], each clamped at t.
+      additionalProperties: false
+      type: object
+      required:
+      - curves
+      title: SplitCurveResponse
+      examples:
+      - curves:
+        - control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+        - control_points:
+          - - 0
+            - 0
+            - 0
+          - - 1
+            - 2
+            - 0
+          - - 3
+            - 2
+            - 0
+          - - 4
+            - 0
+            - 1
+          - - 5
+            - -1
+            - 2
+          degree: 3
+          knots:
+          - 0
+          - 0
+          - 0
+          - 0
+          - 0.5
+          - 1
+          - 1
+          - 1
+          - 1
+          type: bspline_curve
+    SplitSurfaceRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: '"u" or "v": the parameter direction the operation works along.'
+        t:
+          type: number
+          title: T
+          description: Strictly inside that direction's domain.
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: SplitSurfaceRequest
+      examples:
+      - direction: v
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.3
+    SplitSurfaceResponse:
+      properties:
+        surfaces:
+          items:
+            $ref: '#/components/schemas/SurfaceOut'
+          type: array
+          title: Surfaces
+          description: The pieces on [start, t] and [t, end] of direction.
+      additionalProperties: false
+      type: object
+      required:
+      - surfaces
+      title: SplitSurfaceResponse
+      examples:
+      - surfaces:
+        - control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        - control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+    SurfaceKnotRequest:
+      properties:
+        surface:
+          $ref: '#/components/schemas/SurfaceSchema'
+        direction:
+          type: string
+          enum:
+          - u
+          - v
+          title: Direction
+          description: '"u" or "v": the parameter direction the operation works along.'
+        t:
+          type: number
+          title: T
+          description: Strictly inside that direction's domain.
+        times:
+          type: integer
+          maximum: 25.0
+          minimum: 1.0
+          title: Times
+          description: How many times; the multiplicity may not exceed the degree.
+          default: 1
+      additionalProperties: false
+      type: object
+      required:
+      - surface
+      - direction
+      - t
+      title: SurfaceKnotRequest
+      examples:
+      - direction: u
+        surface:
+          control_points:
+          - - - 0
+              - 0
+              - 0
+            - - 0
+              - 1
+              - 0
+          - - - 1
+              - 0
+              - 0
+            - - 1
+              - 1
+              - 1
+          degree_u: 1
+          degree_v: 1
+          knots_u:
+          - 0
+          - 0
+          - 1
+          - 1
+          knots_v:
+          - 0
+          - 0
+          - 1
+          - 1
+          type: bspline_surface
+        t: 0.5
+        times: 1
     SurfaceOut:
       properties:
         type:
@@ -4786,6 +6105,11 @@ components:
           - 1
           type: bspline_surface
     SurfaceSchema:
+      oneOf:
+      - required:
+        - control_points
+      - required:
+        - homogeneous_points
       properties:
         type:
           type: string
@@ -4826,7 +6150,8 @@ components:
           type: array
           minItems: 2
           title: Control Points
-          description: (nu, nv, dim) grid.
+          description: '(nu, nv, dim) grid. The control points come in one of two forms: control_points (with optional weights),
+            or homogeneous_points, each (w x, w y[, w z], w): exactly one of the two.'
         weights:
           anyOf:
           - items:
@@ -4836,7 +6161,22 @@ components:
             type: array
           - type: 'null'
           title: Weights
-          description: (nu, nv) positive weights, or null.
+          description: (nu, nv) positive weights (with control_points), or null.
+        homogeneous_points:
+          anyOf:
+          - items:
+              items:
+                items:
+                  type: number
+                type: array
+                minItems: 2
+                description: '(w x, w y[, w z], w): a control point times its weight, then the weight.'
+              type: array
+            type: array
+            minItems: 2
+          - type: 'null'
+          title: Homogeneous Points
+          description: '(nu, nv, dim + 1): the net times its weights, the weights last, instead of control_points and weights.'
       additionalProperties: false
       type: object
       required:
@@ -4844,7 +6184,6 @@ components:
       - degree_v
       - knots_u
       - knots_v
-      - control_points
       title: SurfaceSchema
       description: A tensor-product B-spline or NURBS surface; ``control_points[i][j]`` goes with u-index i, v-index j.
       examples:

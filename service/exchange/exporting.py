@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from service.budget import budget_of, check_placed_faces, check_triangle_count
+from service.document_reports import document_report, tree_counts
 from service.errors import ExchangeError
 from service.mesh import MeshData, concatenated, from_kernel_mesh, mesh_summary, placed_mesh
 from service.model import Model, scale_of
@@ -36,7 +37,7 @@ from service.occ.sandbox import SandboxError, isolated
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
-from .reports import document_report, model_report, part_report, reoriented_faces
+from .reports import model_report, part_report, reoriented_faces
 from .scene import MeshScene
 
 if TYPE_CHECKING:
@@ -66,7 +67,10 @@ def export(
     if handler.kind == "model":
         assert handler.write is not None
         written = handler.write(model, options)
-        return written.data, dict(written.report)
+        report = dict(written.report)
+        if written.warnings:
+            report["warnings"] = [*report.get("warnings", ()), *written.warnings]
+        return written.data, report
     try:
         if in_sandbox(model, info.mesh, options):
             prepare_for_fork(info.name)
@@ -142,7 +146,7 @@ def _export_brep(model: Model, handler: Handler, options: ExportOptions) -> tupl
     if any(part.mesh is not None for part in model.parts):
         warnings.append("the mesh was written as a faceted B-rep: one planar face per triangle")
     assert handler.write is not None
-    written = handler.write(built, model, options)
+    written = handler.write(built, parts, model, options)
     report.update(written.report)
     report["warnings"] = [*warnings, *written.warnings]
     return written.data, report
@@ -266,7 +270,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
                 mesh = from_kernel_mesh(kernel_mesh, "knotwork")
             face_counts[part.id] = len(built[part.id].faces)
         else:
-            # Curves only (a kernel wire part, or an imported wireframe B-rep): nothing to mesh.
+            # Curves only (a kernel wireframe, an imported part of edges): nothing to mesh.
             face_counts[part.id] = 0
             continue
         used += counts[part.id] * int(mesh.triangles.shape[0])
@@ -328,7 +332,7 @@ def _export_mesh(
     if "occ" in mesh.mesher.split("+") and any(part.brep is not None for part in model.parts):
         warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
-                  unit="mm", curves=curve_count(model), warnings=warnings)
+                  unit="mm", curves=curve_count(model), warnings=warnings, **tree_counts(model))
     if written.companions:
         report[registry.COMPANIONS] = dict(written.companions)
     return written.data, report

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
 
-from service.model import Model, Part, scale_of, transform_points
+from service.document_reports import document_report, parts_report, tree_counts
+from service.model import Model, Part
 from service.occ.bridge import BuiltShape, count, shape_from_part
 from service.occ.properties import bounding_box, faces_in_solids, shape_report, volume_properties
 
@@ -16,7 +17,7 @@ from service.occ.properties import bounding_box, faces_in_solids, shape_report, 
 REPORT_KEYS = (
     "format", "name", "valid", "watertight", "volume", "area", "bbox", "centroid", "faces", "solids", "shells",
     "edges", "curves", "triangles", "vertices", "tolerance", "deviation", "mesher", "angular_tolerance", "unit",
-    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings",
+    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings", "nodes", "instances", "parts",
 )
 
 
@@ -56,71 +57,25 @@ def part_report(part: Part, built: BuiltShape) -> dict[str, Any]:
     return shape_report(built.shape, (volume, surface))
 
 
-def document_report(model: Model, part_reports: Mapping[str, Mapping[str, Any]],
-                    placed_box: dict[str, list[float]] | None) -> dict[str, Any]:
-    """The report of the whole document from its parts' (:func:`part_report`), instance transforms applied.
-
-    Per instance of scale ``s``: its volume counts ``s^3`` times its part's,
-    its area ``s^2`` times; the centroid is the volume-weighted mean of the
-    placed part centroids (area-weighted when nothing is closed); counts are
-    summed over instances; ``valid`` holds when every part is valid.
-    ``placed_box`` is the box of every instance placed (the caller measures it
-    on the placed shapes, which is tighter than placing each part's box).
-    Instances of parts missing from ``part_reports`` are left out.
-    """
-    volume = area = 0.0
-    volume_moment = np.zeros(3)
-    area_moment = np.zeros(3)
-    has_volume = has_area = False
-    counts = dict.fromkeys(("solids", "shells", "faces", "edges"), 0)
-    valid: bool | None = True
-    for instance in model.instances():
-        report = part_reports.get(instance.part.id)
-        if report is None:  # a part without B-rep facts (an imported mesh, for a mesh's source)
-            continue
-        scale = scale_of(instance.transform)
-        if report.get("valid") is None:
-            valid = None if valid is not False else False
-        elif not report["valid"]:
-            valid = False
-        for key in counts:
-            counts[key] += int(report.get(key) or 0)
-        if report.get("volume") is not None and report.get("centroid") is not None:
-            v = float(report["volume"]) * scale**3
-            volume += v
-            volume_moment += v * transform_points(instance.transform, np.array([report["centroid"]]))[0]
-            has_volume = True
-        if report.get("area") is not None:
-            a = float(report["area"]) * scale**2
-            area += a
-            # A part's centroid is its area's when it has no volume: used only when no part has one.
-            if report.get("centroid") is not None:
-                area_moment += a * transform_points(instance.transform, np.array([report["centroid"]]))[0]
-            has_area = True
-    centroid = None
-    if has_volume and volume != 0.0:
-        centroid = (volume_moment / volume).tolist()
-    elif has_area and area > 0.0:
-        centroid = (area_moment / area).tolist()
-    return {"valid": valid, "volume": volume if has_volume else None, "area": area if has_area else None,
-            "centroid": centroid, "bbox": placed_box, **counts}
-
-
 def model_report(model: Model, built: BuiltShape, parts: Mapping[str, BuiltShape] | None = None) -> dict[str, Any]:
     """The B-rep facts of a built document: :func:`part_report` of a one-part document where it is, else
     :func:`document_report` over its parts (``parts``: the built parts by id, built here when absent).
 
-    ``built`` is the document's placed shape (:func:`service.occ.bridge.shape_from_model`).
+    ``built`` is the document's placed shape (:func:`service.occ.bridge.shape_from_model`). The
+    report's ``parts`` holds each part's own (:func:`parts_report`), ``nodes`` and ``instances``
+    count the tree (:func:`tree_counts`).
     """
     if model.is_single:
-        return part_report(model.parts[0], built)
+        only = part_report(model.parts[0], built)
+        return {**only, "parts": parts_report(model, {model.parts[0].id: only}), **tree_counts(model)}
     shapes = dict(parts or {})
     reports = {}
     for part in model.parts:
         if part.id not in shapes:
             shapes[part.id] = shape_from_part(part)
         reports[part.id] = part_report(part, shapes[part.id])
-    return document_report(model, reports, bounding_box(built.shape))
+    return {**document_report(model, reports, bounding_box(built.shape)), "parts": parts_report(model, reports),
+            **tree_counts(model)}
 
 
 def reoriented_faces(part: Part, built: BuiltShape) -> list[Any]:

@@ -15,7 +15,9 @@ from service.api.inputs import check_geometry_limits, curve_from, model_from, su
 from service.api.schemas.common import error_responses
 from service.api.schemas.geometry import CurveSchema, DocumentSchema, ModelGeometrySchema, SurfaceSchema
 from service.api.schemas.models import MODEL_ID, CreateModelRequest, ModelResponse
+from service.document_reports import document_report, parts_report, placed_box, tree_counts
 from service.model import IDENTITY, transform_points
+from service.reports import kernel_report
 from service.storage import NotFound, Storage
 
 router = APIRouter(
@@ -30,7 +32,8 @@ def model_links(model_id: str) -> dict[str, str]:
     return {"self": base, "geometry": f"{base}/geometry", "export": f"{base}/export/{{format}}", "mesh": f"{base}/mesh"}
 
 
-def model_view(meta: dict[str, Any]) -> dict[str, Any]:
+def model_view(meta: dict[str, Any], tree: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The model's summary, with its document tree (:func:`service.repository.tree_view`) when stored."""
     return {
         "id": meta["id"],
         "name": meta["name"],
@@ -40,6 +43,9 @@ def model_view(meta: dict[str, Any]) -> dict[str, Any]:
         "color": meta.get("color"),
         "created_at": meta["created_at"],
         "report": meta.get("report", {}),
+        "root": None if tree is None else tree["root"],
+        "nodes": None if tree is None else tree["nodes"],
+        "parts": None if tree is None else tree["parts"],
         "links": model_links(meta["id"]),
     }
 
@@ -49,6 +55,19 @@ def require_meta(storage: Storage, model_id: str) -> dict[str, Any]:
         return repository.load_meta(storage, model_id)
     except NotFound:
         raise APIError(404, "not_found", f"no model {model_id}", "model_id") from None
+
+
+def require_node(storage: Storage, model_id: str, node_id: str) -> dict[str, Any]:
+    """The node ``node_id`` of the model's stored tree; 404 when the model has no such node."""
+    tree = repository.load_tree(storage, model_id)
+    if tree is None:  # a model stored before trees: one node, named n0
+        if node_id == "n0":
+            return {"id": "n0", "name": require_meta(storage, model_id)["name"]}
+    else:
+        for node in tree["nodes"]:
+            if node["id"] == node_id:
+                return dict(node)
+    raise APIError(404, "not_found", f"model {model_id} has no node {node_id!r}", "node")
 
 
 def _control_box(model: Any) -> dict[str, Any]:
@@ -68,6 +87,29 @@ def _control_box(model: Any) -> dict[str, Any]:
         stacked = np.vstack(nets)
         report["control_box"] = [stacked.min(axis=0).tolist(), stacked.max(axis=0).tolist()]
     return report
+
+
+def _report(model: Any) -> dict[str, Any]:
+    """A kernel document's report: counts, the control box, and the kernel's own report
+    (:func:`service.reports.kernel_report`: closedness, volume, area, centroid, exact box).
+
+    A one-part document's report is its part's. A document of several parts or placed parts
+    reports each part once (``parts``) and the whole with the instance transforms applied
+    (:func:`service.document_reports.document_report`; the box is each instance's exact part
+    box placed, :func:`service.document_reports.placed_box`). A model stored already keeps the
+    report it has (``save_model`` returns its metadata).
+    """
+    if model.is_single:
+        part = model.parts[0]
+        own = kernel_report(part.faces, part.curves)
+        return {**_control_box(model), **own, "parts": parts_report(model, {part.id: own}), **tree_counts(model)}
+    reports = {part.id: kernel_report(part.faces, part.curves) for part in model.parts if part.faces or part.curves}
+    whole = document_report(model, reports, placed_box(model, {k: r.get("bbox") for k, r in reports.items()}))
+    whole.pop("edges")  # the kernel's report counts no edges
+    closed = [r["closed"] for r in reports.values() if r["faces"]]
+    warnings = [f"part {k}: {w}" for k, r in reports.items() for w in r.get("warnings", [])]
+    return {**_control_box(model), **whole, "closed": all(closed) if closed else None, "warnings": warnings,
+            "parts": parts_report(model, reports), **tree_counts(model)}
 
 
 def _model_body(body: CreateModelRequest, services: ServicesDep) -> tuple[dict[str, Any], str | None]:
@@ -128,17 +170,26 @@ def _model_body(body: CreateModelRequest, services: ServicesDep) -> tuple[dict[s
     summary="Store geometry as a model",
 )
 def create_model(body: CreateModelRequest, services: ServicesDep) -> JSON:
-    """Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id)."""
+    """Validate kernel geometry and store it; the id is its content digest (posting it again gives the same id).
+
+    The report holds the counts, the control net's box, and what the kernel finds without
+    OpenCascade: whether the faces close (their boundary curves pair up exactly), the volume of
+    the closed shells, area, centroid and the exact bounding box (see ``service/reports.py``).
+    """
     data, prefix = _model_body(body, services)
     model = model_from(data, prefix or "")
-    meta = repository.save_model(services.storage, model, _control_box(model), {"format": "json"})
+    meta = repository.save_model(services.storage, model, _report(model), {"format": "json"})
     location = f"/v1/models/{meta['id']}"
-    return JSON(model_view(meta), status_code=201, headers={"Location": location})
+    return JSON(model_view(meta, repository.load_tree(services.storage, meta["id"])), status_code=201,
+                headers={"Location": location})
 
 
 @router.get("/{model_id}", operation_id="getModel", response_model=ModelResponse, summary="A model's summary")
 def get_model(model_id: ModelId, services: ServicesDep) -> JSON:
-    return JSON(model_view(require_meta(services.storage, model_id)))
+    """The model's summary and report, and its document: the tree of nodes (local transforms, colours,
+    layers, part references) over its parts (each with its own report). No B-rep is read to answer."""
+    meta = require_meta(services.storage, model_id)
+    return JSON(model_view(meta, repository.load_tree(services.storage, model_id)))
 
 
 @router.get(
