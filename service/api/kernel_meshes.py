@@ -28,6 +28,7 @@ from service.api.errors import APIError, field_error
 from service.api.inputs import check_mesh_size, check_triangle_budget
 from service.exchange.formats import FORMATS, ExportOptions
 from service.exchange.registry import handler
+from service.exchange.scene import MeshScene
 from service.mesh import from_kernel_mesh, mesh_summary
 from service.storage import Storage, put_json
 
@@ -79,7 +80,7 @@ def export_kernel_mesh(
         raise APIError(422, "invalid_geometry", f"the model's faces have no area: no {fmt} written", "model_id")
     writer = handler(fmt).write
     assert writer is not None
-    written = writer(mesh, model, options)
+    written = writer(MeshScene(model, {part.id: mesh}, mesh), options)
     storage.put_bytes(key, written.data)
     sidecar = {
         "key": key,
