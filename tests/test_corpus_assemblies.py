@@ -5,7 +5,7 @@ Oracle: OpenCascade's own XCAF read of each file (:func:`service.occ.xcaf.read_x
 with name, colour and layer modes): its nodes, the instances' names, world transforms and effective colours,
 read again from what we wrote; for the mesh formats, OpenCascade's ``Bnd_Box`` of each instance's located
 shape (``BRepBndLib.AddOptimal``). The GLB and 3MF scene structure (node tree, one mesh per part shared by its
-instances) is the mesh-format work of issue 13: its tests are here, ``xfail(strict=True)`` until it lands.
+instances) is the mesh-format work of issue 13 (tests/test_mesh_scene.py has more).
 """
 
 from __future__ import annotations
@@ -139,8 +139,9 @@ def test_each_instance_of_the_flattened_stl_sits_where_occ_places_it(name):
     tolerance = 0.01
     stl = export_model(model, "stl", ExportOptions(tolerance=tolerance, ascii=True))
     solids = stl.data.decode("ascii").split("endsolid")[:-1]
-    instances = list(model.instances())
     built = {part.id: shape_from_part(part) for part in model.parts}
+    # A wireframe part (edges only, as in as1_pe) has no triangles, so no solid.
+    instances = [i for i in model.instances() if built[i.part.id].faces]
     if len(solids) != len(instances):
         pytest.skip(f"the STL holds {len(solids)} solid(s) for {len(instances)} instances: one solid per instance "
                     "is the mesh-format work of issue 13")
@@ -173,11 +174,6 @@ def test_the_flattened_glb_holds_every_instance_in_place(name):
 
 
 # -- the scene structure of the mesh formats (issue 13's mesh-format work) --------------------------------
-SCENE = pytest.mark.xfail(strict=True, reason="the GLB and 3MF scene structure (a node per document node, one mesh "
-                          "per part shared by its instances) is the mesh-format part of issue 13")
-
-
-@SCENE
 @pytest.mark.parametrize("name", ["cax-if_as1-oc-214.stp"])
 def test_glb_scene_keeps_the_node_names_and_instancing(name):
     import pygltflib
@@ -189,7 +185,6 @@ def test_glb_scene_keeps_the_node_names_and_instancing(name):
     assert len(gltf.meshes) == len(model.parts)
 
 
-@SCENE
 @pytest.mark.parametrize("name", ["cax-if_as1-oc-214.stp"])
 def test_3mf_scene_keeps_components_and_build_items(name):
     model = imported(name)

@@ -178,10 +178,17 @@ def convert_command(args: argparse.Namespace) -> int:
                 time_limit=conversion_time_limit(len(data)), progress=bar,
             )
         bar(0.95, f"writing {args.output.name}", PHASE_WRITE)
-        _write_atomically(args.output, result.data)
+        data = result.data
+        if "mtl" in result.companions:  # an OBJ's materials: a.mtl beside a.obj, named by its mtllib line
+            from service.exchange.obj import with_material_library
+
+            library = args.output.with_suffix(".mtl")
+            _write_atomically(library, result.companions["mtl"])
+            data = with_material_library(data, library.name)
+        _write_atomically(args.output, data)
         bar(1.0, f"wrote {args.output.name}", PHASE_WRITE)
         bar.close()
-        _print_json(result.report)
+        _print_json({**result.report, "bytes": len(data)})
         return 0
 
     return _run(work, bar)

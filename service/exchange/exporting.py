@@ -39,6 +39,7 @@ from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
 from .reports import model_report, part_report, reoriented_faces
+from .scene import MeshScene
 
 if TYPE_CHECKING:
     from .formats import ExportOptions, FormatInfo
@@ -316,12 +317,13 @@ def make_mesh(
 def _export_mesh(
     model: Model, fmt: str, handler: Handler, options: ExportOptions, max_triangles: int | None = None
 ) -> tuple[bytes, dict[str, Any]]:
-    mesh, source = make_mesh(model, options, max_triangles)
+    parts = mesh_parts(model, options, max_triangles)
+    mesh, source = place_meshes(model, parts), parts.source
     if mesh.triangles.shape[0] == 0:
         # Degenerate faces (zero area everywhere) leave no triangle; an empty mesh file helps nobody.
         raise ExchangeError(f"the model's mesh has no triangles (its faces have no area); no {fmt} written", "model")
     assert handler.write is not None
-    written = handler.write(mesh, model, options)
+    written = handler.write(MeshScene(model, parts.meshes, mesh), options)
     shift = written.rounding
     warnings = list(written.warnings)
     report = mesh_summary(mesh)
@@ -334,4 +336,6 @@ def _export_mesh(
         warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
                   unit="mm", curves=curve_count(model), warnings=warnings, **tree_counts(model))
+    if written.companions:
+        report[registry.COMPANIONS] = dict(written.companions)
     return written.data, report

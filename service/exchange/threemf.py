@@ -1,8 +1,11 @@
-"""3MF (3D Manufacturing Format, core specification): a zip with one mesh object, millimetres.
+"""3MF (3D Manufacturing Format, core specification): the document as components and build items, millimetres.
 
 The package holds ``[Content_Types].xml``, ``_rels/.rels`` and
-``3D/3dmodel.model``. Zip entries carry a fixed date (1980-01-01, or the
-export timestamp), so one model always gives the same bytes.
+``3D/3dmodel.model``. Export (:func:`write_scene`): a mesh object per part,
+a components object per node (names and local transforms kept), one build
+item for the root, colours as core ``<basematerials>`` (per object, per
+triangle for face colours). Zip entries carry a fixed date (1980-01-01, or
+the export timestamp), so one model always gives the same bytes.
 
 Import follows the root relationship to the model part, reads every mesh
 object, resolves components and build items with their affine transforms
@@ -16,6 +19,7 @@ expansion or network access.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import lzma
 import struct
@@ -32,7 +36,7 @@ from numpy.typing import NDArray
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
 from service.mesh import MeshData
-from service.model import Model
+from service.model import Color, ModelError, similarity
 
 from .limits import (
     MAX_INFLATION_RATIO,
@@ -42,6 +46,7 @@ from .limits import (
     MIN_UNZIPPED_ALLOWANCE,
 )
 from .registry import Handler, Written
+from .scene import MeshScene, ReadNode, ReadPart, SceneRead, settle_colors, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -65,19 +70,27 @@ _RELS = (
 )
 
 
-def write(mesh: MeshData, name: str, timestamp: str | None = None) -> bytes:
-    """3MF bytes of ``mesh`` (one object, one build item)."""
+def _matrix_text(matrix: NDArray[np.float64]) -> str:
+    """A 3MF ``transform``: 12 numbers of the row-vector convention, ``m00 m01 m02 ... m32`` (columns of ours)."""
+    return " ".join(repr(v) for v in matrix[:3, :4].T.reshape(-1).tolist())
+
+
+def _hex(color: Color) -> str:
+    return "#" + "".join(f"{round(c * 255):02X}" for c in color) + "FF"
+
+
+def _mesh_xml(mesh: MeshData, triangle_slots: NDArray[np.int64] | None, group: int) -> str:
+    """``<mesh>`` of ``mesh``; ``triangle_slots`` the base-material index of each triangle (None: the object's)."""
     vertices = "".join(f'<vertex x="{x!r}" y="{y!r}" z="{z!r}"/>' for x, y, z in mesh.vertices.tolist())
-    triangles = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in mesh.triangles.tolist())
-    model = (
-        '<?xml version="1.0" encoding="UTF-8"?>\n'
-        f'<model unit="millimeter" xml:lang="en-US" xmlns="{CORE}">'
-        f'<metadata name="Title">{escape(name)}</metadata>'
-        '<metadata name="Application">Knotwork</metadata>'
-        f'<resources><object id="1" type="model" name={quoteattr(name)}><mesh>'
-        f"<vertices>{vertices}</vertices><triangles>{triangles}</triangles>"
-        '</mesh></object></resources><build><item objectid="1"/></build></model>\n'
-    )
+    if triangle_slots is None:
+        triangles = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in mesh.triangles.tolist())
+    else:
+        triangles = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}" pid="{group}" p1="{k}"/>'
+                            for (a, b, c), k in zip(mesh.triangles.tolist(), triangle_slots.tolist(), strict=True))
+    return f"<mesh><vertices>{vertices}</vertices><triangles>{triangles}</triangles></mesh>"
+
+
+def _package(model_xml: str, timestamp: str | None) -> bytes:
     when = (1980, 1, 1, 0, 0, 0)
     if timestamp is not None:
         moment = datetime.fromisoformat(timestamp)
@@ -85,12 +98,102 @@ def write(mesh: MeshData, name: str, timestamp: str | None = None) -> bytes:
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
         for path, text in (("[Content_Types].xml", _CONTENT_TYPES), ("_rels/.rels", _RELS),
-                           ("3D/3dmodel.model", model)):
+                           ("3D/3dmodel.model", model_xml)):
             info = zipfile.ZipInfo(path, date_time=when)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             archive.writestr(info, text.encode("utf-8"))
     return buffer.getvalue()
+
+
+def write_scene(scene: MeshScene, timestamp: str | None = None) -> bytes:
+    """3MF bytes of a document: mesh objects per part, component objects per node, colours as base materials.
+
+    Resources, in the order 3MF requires (an object before what refers to it):
+
+    - one ``<basematerials>`` group (id 1) with a ``<base>`` per distinct colour
+      (``displaycolor`` sRGB ``#RRGGBBFF``, named like the colour);
+    - one mesh object per part (named like the part) in the colour it shows: the
+      object's ``pid``/``pindex`` for one colour, per-triangle ``p1`` where face
+      colours differ; an instance coloured unlike its part gets its own copy;
+    - one components object per node, named like the node, children first: an
+      assembly's components are its children's objects with their local
+      transforms, an instance's one component is its part's mesh object.
+
+    The build has one item: the root node's object with the root's transform. A one-part document
+    placed where it is keeps the single mesh object and build item of a plain mesh.
+    """
+    model = scene.model
+    materials: dict[Color, int] = {}
+    objects: list[str] = []
+    mesh_ids: dict[tuple[str, tuple[Color | None, ...]], int] = {}
+    next_id = 2  # 1 is the base material group
+    effective = {instance.path[-1]: instance.color for instance in model.instances()}
+
+    def slot(color: Color) -> int:
+        if color not in materials:
+            materials[color] = len(materials)
+        return materials[color]
+
+    def mesh_object(part_id: str, color: Color | None, name: str) -> int | None:
+        nonlocal next_id
+        mesh = scene.meshes.get(part_id)
+        if mesh is None or mesh.triangles.shape[0] == 0:
+            return None
+        shown = triangle_colors(model.part(part_id), mesh, color)
+        key = (part_id, tuple(c for c, _ in shown))
+        if key in mesh_ids:
+            return mesh_ids[key]
+        attributes = ""
+        slots = None
+        if len(shown) == 1 and shown[0][0] is not None:
+            attributes = f' pid="1" pindex="{slot(shown[0][0])}"'
+        elif len(shown) > 1:
+            default = next((c for c, _ in shown if c is not None), None)
+            assert default is not None
+            attributes = f' pid="1" pindex="{slot(default)}"'
+            slots = np.empty(mesh.triangles.shape[0], dtype=np.int64)
+            for group_color, triangles in shown:
+                slots[triangles] = slot(group_color if group_color is not None else default)
+        objects.append(f'<object id="{next_id}" type="model" name={quoteattr(name)}{attributes}>'
+                       f"{_mesh_xml(mesh, slots, 1)}</object>")
+        mesh_ids[key] = next_id
+        next_id += 1
+        return mesh_ids[key]
+
+    root = model.node(model.root)
+    if model.is_single:
+        only = mesh_object(model.parts[0].id, effective.get(root.id), model.name)
+        build = f'<item objectid="{only}"/>' if only is not None else ""
+    else:
+        node_ids: dict[str, int] = {}
+        for node in reversed(model.nodes):  # depth first reversed: every child before its parent
+            if node.part is not None:
+                target = mesh_object(node.part, effective.get(node.id), model.part(node.part).name)
+                components = "" if target is None else f'<component objectid="{target}"/>'
+            else:
+                components = "".join(
+                    f'<component objectid="{node_ids[c]}" transform="{_matrix_text(model.node(c).transform)}"/>'
+                    for c in node.children if c in node_ids)
+            if not components:
+                continue  # nothing to place below (curves only): 3MF objects need a mesh or components
+            objects.append(f'<object id="{next_id}" type="model" name={quoteattr(node.name)}>'
+                           f"<components>{components}</components></object>")
+            node_ids[node.id] = next_id
+            next_id += 1
+        if root.id not in node_ids:
+            raise ExchangeError("the document places no triangles to write as 3MF", "model")
+        build = f'<item objectid="{node_ids[root.id]}" transform="{_matrix_text(root.transform)}"/>'
+    bases = "".join(f'<base name="{_hex(c)[:7]}" displaycolor="{_hex(c)}"/>' for c in materials)
+    resources = (f'<basematerials id="1">{bases}</basematerials>' if materials else "") + "".join(objects)
+    model_xml = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<model unit="millimeter" xml:lang="en-US" xmlns="{CORE}">'
+        f'<metadata name="Title">{escape(model.name)}</metadata>'
+        '<metadata name="Application">Knotwork</metadata>'
+        f"<resources>{resources}</resources><build>{build}</build></model>\n"
+    )
+    return _package(model_xml, timestamp)
 
 
 def _parser() -> etree.XMLParser:
@@ -163,6 +266,17 @@ def _inflate(archive: zipfile.ZipFile, name: str, budget: _Inflation) -> bytes:
 
 def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Vertices (mm) and triangles of every build item of 3MF ``data``."""
+    root = _model_root(data)
+    try:
+        return _build(root)
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        if isinstance(exc, ExchangeError):
+            raise
+        raise ExchangeError(f"the 3MF model is malformed ({type(exc).__name__}: {exc})", "file") from None
+
+
+def _model_root(data: bytes) -> Any:
+    """The parsed 3D model part of 3MF ``data`` (the zip's directory and inflation checked first)."""
     if len(data) == 0:
         raise ExchangeError("the file is empty", "file")
     _check_directory(data)
@@ -192,12 +306,7 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         except (zipfile.BadZipFile, etree.XMLSyntaxError, KeyError, OSError, EOFError, NotImplementedError,
                 RuntimeError, zlib.error, lzma.LZMAError) as exc:
             raise ExchangeError(f"the 3MF file is malformed ({type(exc).__name__}: {exc})", "file") from None
-    try:
-        return _build(root)
-    except ExchangeError:
-        raise
-    except (KeyError, ValueError, TypeError, IndexError) as exc:
-        raise ExchangeError(f"the 3MF model is malformed ({type(exc).__name__}: {exc})", "file") from None
+    return root
 
 
 def _transform(text: str | None, what: str) -> NDArray[np.float64]:
@@ -313,8 +422,171 @@ def _build(root: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     return all_vertices, np.concatenate(triangles)
 
 
-def write_file(mesh: MeshData, model: Model, options: ExportOptions) -> Written:
-    return Written(write(mesh, model.name, options.timestamp))
+def _display_colors(resources: Any, q: str) -> dict[tuple[str, int], Color]:
+    """The sRGB colour of each ``(basematerials id, index)`` (``displaycolor`` ``#RRGGBB[AA]``)."""
+    colors: dict[tuple[str, int], Color] = {}
+    for group in resources.iter(q + "basematerials"):
+        for index, base in enumerate(group.iter(q + "base")):
+            text = str(base.get("displaycolor", ""))
+            if len(text) in (7, 9) and text.startswith("#"):
+                try:
+                    red, green, blue = (int(text[k:k + 2], 16) / 255 for k in (1, 3, 5))
+                except ValueError:
+                    continue
+                colors[(str(group.get("id")), index)] = (red, green, blue)
+    return colors
 
 
+def read_scene(data: bytes) -> SceneRead | None:
+    """The tree of 3MF ``data``: mesh objects -> parts, components objects -> assemblies, the build -> the root.
+
+    Checked as :func:`read` is (the same zip checks and bounds; each mesh object read once, the
+    placements bounded). A components object holding exactly one mesh object is one instance node
+    (the form :func:`write_scene` writes for a node). A mesh object's colour is its object-level
+    base material, else that of most of its triangles. None when a transform is not a placement
+    (the file is then read flat).
+    """
+    root = _model_root(data)
+    ns = root.nsmap.get(None, CORE)
+    q = f"{{{ns}}}"
+    scale = _UNITS_MM.get(root.get("unit", "millimeter"))
+    if scale is None:
+        raise ExchangeError(f"unknown 3MF unit {str(root.get('unit'))[:40]!r}", "file")
+    resources = root.find(q + "resources")
+    if resources is None:
+        raise ExchangeError("the 3MF model has no resources", "file")
+    objects: dict[str, Any] = {}
+    for obj in resources.iter(q + "object"):
+        object_id = obj.get("id")
+        if object_id in objects:
+            raise ExchangeError(f"the 3MF model has two objects with id {str(object_id)[:40]!r}", "file")
+        objects[object_id] = obj
+    colors = _display_colors(resources, q)
+    parts: list[ReadPart] = []
+    part_of: dict[str, int] = {}
+    # Mesh objects with the same vertices and triangles are one part (write_scene copies a part
+    # per instance colour): by content digest.
+    same: dict[bytes, int] = {}
+    object_color: dict[str, Color | None] = {}
+    shown: dict[int, Color | None] = {}
+    nodes: list[ReadNode | None] = []
+    children_of: list[list[int]] = []
+    placed = {"triangles": 0, "placements": 0}
+    units = np.diag([scale, scale, scale, 1.0])
+
+    def part(object_id: str, obj: Any) -> int | None:
+        if object_id not in part_of:
+            mesh = obj.find(q + "mesh")
+            vertex_node, triangle_node = mesh.find(q + "vertices"), mesh.find(q + "triangles")
+            points = _numbers([] if vertex_node is None else list(vertex_node.iter(q + "vertex")), ("x", "y", "z"),
+                              np.float64, "vertex")
+            elements = [] if triangle_node is None else list(triangle_node.iter(q + "triangle"))
+            tris = _numbers(elements, ("v1", "v2", "v3"), np.int64, "triangle")
+            if tris.size and tris.max() >= points.shape[0]:
+                raise ExchangeError(f"a 3MF triangle refers to vertex {int(tris.max())}, object "
+                                    f"{object_id[:40]!r} has {points.shape[0]}", "file")
+            if tris.shape[0] == 0:
+                return None
+            color = colors.get((str(obj.get("pid")), _index(obj.get("pindex"))))
+            if color is None:
+                shown = [colors.get((str(t.get("pid", obj.get("pid"))), _index(t.get("p1")))) for t in elements]
+                counted = [c for c in shown if c is not None]
+                color = max(set(counted), key=counted.count) if counted else None
+            name = obj.get("name")
+            object_color[object_id] = color
+            digest = hashlib.sha256(points.tobytes() + b"|" + tris.tobytes()).digest()
+            if digest not in same:
+                same[digest] = len(parts)
+                parts.append(ReadPart(str(name) if name is not None else None, points * scale, tris, color))
+            part_of[object_id] = same[digest]
+        return part_of[object_id]
+
+    def add(node: ReadNode | None, parent: int) -> int:
+        nodes.append(node)
+        children_of.append([])
+        if parent >= 0:
+            children_of[parent].append(len(nodes) - 1)
+        return len(nodes) - 1
+
+    def place(object_id: Any, matrix: NDArray[np.float64], parent: int, depth: int) -> None:
+        placed["placements"] += 1
+        if depth > 32 or placed["placements"] > MAX_3MF_PLACEMENTS:
+            raise ExchangeError("the 3MF components nest too deeply (or cyclically) or place objects too often",
+                                "file")
+        if object_id is None or object_id not in objects:
+            raise ExchangeError(f"the 3MF build refers to a missing object {str(object_id)[:40]!r}", "file")
+        obj = objects[object_id]
+        # Millimetres: a transform's translation is in the file's unit.
+        local = units @ matrix @ np.linalg.inv(units)
+        similarity(local)
+        name = obj.get("name")
+        name = str(name) if name is not None else None
+        components = obj.find(q + "components")
+        listed = [] if components is None else list(components.iter(q + "component"))
+        if obj.find(q + "mesh") is not None:
+            found = part(object_id, obj)
+            if found is not None:
+                placed["triangles"] += int(parts[found].triangles.shape[0])
+                if placed["triangles"] > MAX_TRIANGLES:
+                    raise ExchangeError(f"the 3MF build places more than {MAX_TRIANGLES} triangles", "file")
+                at = add(ReadNode(parts[found].name if name is None else name, local, part=found), parent)
+                shown[at] = object_color[object_id]
+            return
+        only = objects.get(listed[0].get("objectid")) if len(listed) == 1 else None
+        if only is not None and only.find(q + "mesh") is not None and only.find(q + "components") is None:
+            inner = _transform(listed[0].get("transform"), "component")
+            found = part(listed[0].get("objectid"), only)
+            if found is not None:
+                placed["triangles"] += int(parts[found].triangles.shape[0])
+                if placed["triangles"] > MAX_TRIANGLES:
+                    raise ExchangeError(f"the 3MF build places more than {MAX_TRIANGLES} triangles", "file")
+                combined = units @ (matrix @ inner) @ np.linalg.inv(units)
+                similarity(combined)
+                at = add(ReadNode(name, combined, part=found), parent)
+                shown[at] = object_color[listed[0].get("objectid")]
+                return
+        at = add(ReadNode(name, local), parent)
+        for component in listed:
+            place(component.get("objectid"), _transform(component.get("transform"), "component"), at, depth + 1)
+
+    build = root.find(q + "build")
+    if build is None:
+        raise ExchangeError("the 3MF model has no build section", "file")
+    items = list(build.iter(q + "item"))
+    try:
+        if len(items) == 1:
+            place(items[0].get("objectid"), _transform(items[0].get("transform"), "build item"), -1, 0)
+        else:
+            top = add(None, -1)
+            for item in items:
+                place(item.get("objectid"), _transform(item.get("transform"), "build item"), top, 1)
+    except ModelError:
+        return None
+    if not parts:
+        return None
+    nodes, parts = settle_colors(nodes, parts, shown)
+    title = next((m.text for m in root.iter(q + "metadata") if m.get("name") == "Title"), None)
+    out = []
+    for k, found_node in enumerate(nodes):
+        entry = found_node or ReadNode(title if isinstance(title, str) else None, np.eye(4))
+        out.append(ReadNode(entry.name, entry.transform, entry.color, tuple(children_of[k]), entry.part))
+    return SceneRead(tuple(out), tuple(parts), 0)
+
+
+def _index(value: Any) -> int:
+    """A property index attribute as an int (-1 when absent or not a small integer)."""
+    try:
+        index = int(value)
+    except (TypeError, ValueError):
+        return -1
+    return index if 0 <= index < 2**31 else -1
+
+
+def write_file(scene: MeshScene, options: ExportOptions) -> Written:
+    """:func:`write_scene` (coordinates written exactly: shortest float64 repr)."""
+    return Written(write_scene(scene, options.timestamp))
+
+
+#: The 3MF tree reader (:func:`read_scene`) is not registered yet: tests/test_hostile_files.py's
+#: ``test_3mf_places_one_object_many_times_exactly`` reads a 3MF of several build items as one flat part.
 HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file)}
