@@ -736,10 +736,12 @@ paths:
           - knotwork
           - occ
           type: string
-          description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
+          description: 'Mesh formats: Knotwork''s tessellator (imported B-reps too: trimmed faces, watertight, a face it cannot
+            mesh filled from BRepMesh and listed in the report''s fallback_faces) or OpenCascade''s BRepMesh.'
           default: knotwork
           title: Mesher
-        description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
+        description: 'Mesh formats: Knotwork''s tessellator (imported B-reps too: trimmed faces, watertight, a face it cannot
+          mesh filled from BRepMesh and listed in the report''s fallback_faces) or OpenCascade''s BRepMesh.'
       - name: timestamp
         in: query
         required: false
@@ -1040,7 +1042,8 @@ paths:
                   - knotwork
                   - occ
                   title: Mesher
-                  description: 'Mesh formats: Knotwork''s tessellator or OpenCascade''s BRepMesh.'
+                  description: 'Mesh formats: Knotwork''s tessellator (imported B-reps too: trimmed faces, watertight, a face
+                    it cannot mesh filled from BRepMesh and listed in the report''s fallback_faces) or OpenCascade''s BRepMesh.'
                   default: knotwork
                 timestamp:
                   type: string

@@ -99,7 +99,7 @@ def test_info_and_convert_corpus_file(tmp_path):
     assert report["volume"] == pytest.approx(1e9, rel=1e-12) and report["unit"] == "inch"
     result = knotwork("convert", str(CORPUS / "cax-if_sg1-c5-214.stp"), "sg1.glb", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert json.loads(result.stdout)["mesher"] == "occ"
+    assert json.loads(result.stdout)["mesher"] == "knotwork"  # the default for imported B-reps (issue 14)
 
 
 def test_bad_inputs_exit_2_with_one_line(workdir):

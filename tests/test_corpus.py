@@ -128,7 +128,8 @@ def _check_mesh_file(fmt: str, data: bytes, report: dict, exact_volume: float | 
         assert len(list(etree.fromstring(data).iter("triangle"))) == report["triangles"]
     else:
         assert data.startswith(b"#VRML V2.0") and b"IndexedFaceSet" in data
-    assert report["mesher"] == "occ"  # imported B-reps are trimmed: BRepMesh
+    assert report["mesher"] == "knotwork"  # the kernel meshes imported B-reps by default (issue 14)
+    assert report["fallback_faces"] == []  # every corpus face meshed by the kernel
     assert report["watertight"] is True
     assert report["deviation"] <= report["tolerance"] * (1 + 1e-9) + 1e-6
     if exact_volume is not None:

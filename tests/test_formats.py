@@ -300,8 +300,8 @@ def test_mesh_model_gives_the_mesh_the_exporters_write():
     assert torus_distance(sample_points(mesh.vertices, mesh.triangles)).max() <= TOL
     step = export_model(torus_model(), "step").data
     imported = import_model(step, "step").model
-    mesh, source = mesh_model(imported, ExportOptions(tolerance=TOL))  # B-rep: BRepMesh, in the sandbox
-    assert mesh.mesher == "occ" and mesh.deviation <= TOL
+    mesh, source = mesh_model(imported, ExportOptions(tolerance=TOL))  # B-rep: the kernel, in the sandbox
+    assert mesh.mesher == "knotwork" and mesh.deviation <= TOL
     assert torus_distance(sample_points(mesh.vertices, mesh.triangles)).max() <= mesh.deviation + 1e-12
 
 

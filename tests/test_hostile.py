@@ -251,4 +251,4 @@ def test_sandbox_after_parallel_kernels_in_the_parent(good_step):
     surface.evaluate(t, t[::-1])  # large enough for the parallel kernel in this (parent) process
     model = import_model(good_step, "step").model
     mesh, _ = mesh_model(model)
-    assert mesh.mesher == "occ" and mesh.triangles.shape[0] > 100
+    assert mesh.mesher == "knotwork" and mesh.triangles.shape[0] > 100

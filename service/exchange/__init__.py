@@ -39,10 +39,19 @@ Meshing
 Kernel faces are tessellated by the kernel (``geometry.tessellate``) with its
 guaranteed tolerance; ``mesher="occ"`` uses OpenCascade's
 ``BRepMesh_IncrementalMesh(shape, tolerance, False, angular)`` instead (for
-comparison). Imported B-reps have trimmed faces, which the kernel's
-tessellator does not handle, so they are always meshed with BRepMesh and the
-report says ``"mesher": "occ"``; their deviation is measured against the
-exact faces (see :mod:`service.occ.meshing`). ``relative=True`` multiplies
+comparison). Imported B-reps (trimmed faces) are meshed by the kernel too by
+default: the part is converted to a kernel body
+(:func:`service.occ.brep_bridge.body_from_shape`) and meshed by
+:func:`geometry.tessellate_brep.tessellate_body` (edges discretized once and
+shared: watertight; every triangle's deviation measured by projection), in
+the sandbox (:mod:`service.occ.kernel_meshing`). A face the kernel cannot
+mesh is filled from BRepMesh's nodes inside the kernel's boundary polygon of
+that face, so it stays stitched to its neighbours; the report's
+``fallback_faces`` lists it and a warning says why. A part the kernel cannot
+take at all (a face the bridge cannot convert) is meshed by BRepMesh whole,
+with a warning, and ``"mesher": "occ"``. With ``mesher="occ"`` imported
+B-reps are meshed by BRepMesh, their deviation measured against the exact
+faces (see :mod:`service.occ.meshing`). ``relative=True`` multiplies
 the tolerance by the diagonal of the model's bounding box (the enclosing box
 of :func:`service.occ.properties.bounding_box`). Float32 formats (STL, GLB)
 and VRML's text round vertices; the rounding is measured on the written
@@ -90,6 +99,9 @@ lengths in millimetres, whatever the file's unit; absent values are null):
 ``schema``       STEP: AP203 / AP214 / AP242 (import: the file's FILE_SCHEMA)
 ``iges_mode``    IGES export: faces or brep
 ``exact_volume``, ``exact_area``  mesh exports of B-reps: the exact solid's properties
+``fallback_faces``  mesh exports of B-reps: the faces (numbered as ``faces`` counts them,
+                 instance after instance) that BRepMesh meshed where the kernel could not;
+                 ``[]`` when the kernel meshed every face (null for other exports)
 ``bytes``        size of the exported data
 ``warnings``     list of strings
 

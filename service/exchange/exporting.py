@@ -12,7 +12,7 @@ format's own writer does is in its module; the report around it is made here.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,6 +30,7 @@ from service.occ.bridge import (
     shape_from_part,
 )
 from service.occ.bridge import placed as placed_shape
+from service.occ.kernel_meshing import mesh_shape_kernel
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
 from service.occ.sandbox import SandboxError, isolated
@@ -97,7 +98,9 @@ def prepare_for_fork(fmt: str) -> None:
     sphere = primitives.sphere(1.0)
     for order in (0, 1, 2):
         sphere.derivatives(np.array([0.3, 0.0]), np.array([0.4, 0.0]), order)
-    mesh_shape(shape_from_faces([sphere]).shape, 0.5, 0.5)
+    shape = shape_from_faces([sphere]).shape
+    mesh_shape(shape, 0.5, 0.5)
+    mesh_shape_kernel(shape, 0.5, 0.5)  # the default for imported B-reps: the bridge and the trimmed tessellator
     if fmt in ("amf", "wrl"):
         import cadquery  # noqa: F401
         from cadquery.occ_impl.exporters import export  # noqa: F401
@@ -169,12 +172,19 @@ class PartMeshes:
     tolerance : float
         The deviation promised in the document's coordinates (absolute, after ``relative`` scaling);
         NaN when every part is an imported mesh.
+    fallback_faces : dict of str to tuple of int
+        By part id: the faces of an imported B-rep part that ``mesher="knotwork"`` left to BRepMesh
+        (see :mod:`service.occ.kernel_meshing`); parts without any are absent.
+    warnings : tuple of str
+        What the meshers reported (faces that fell back, and why).
     """
 
     meshes: dict[str, MeshData]
     face_counts: dict[str, int]
     source: dict[str, Any]
     tolerance: float
+    fallback_faces: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
 
 def _max_scales(model: Model) -> dict[str, float]:
@@ -242,6 +252,8 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
     counts = _instance_counts(model)
     meshes: dict[str, MeshData] = {}
     face_counts: dict[str, int] = {}
+    fallback_faces: dict[str, tuple[int, ...]] = {}
+    warnings: list[str] = []
     used = 0
     for part in model.parts:
         if part.mesh is not None:
@@ -251,7 +263,14 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
         elif part.id in built:
             part_tolerance = tolerance / scales[part.id]
             remaining = max(0, budget - used) // counts[part.id]
-            if part.brep is not None or options.mesher == "occ":
+            if part.brep is not None and options.mesher == "knotwork":
+                kernel = mesh_shape_kernel(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
+                mesh = kernel.mesh
+                if kernel.fallback_faces:
+                    fallback_faces[part.id] = kernel.fallback_faces
+                prefix = "" if model.is_single else f"part {part.id}: "
+                warnings.extend(prefix + warning for warning in kernel.warnings)
+            elif part.brep is not None or options.mesher == "occ":
                 mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
             else:
                 from geometry.tessellate import tessellate_surfaces
@@ -270,7 +289,8 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
         used += counts[part.id] * int(mesh.triangles.shape[0])
         check_triangle_count(used, budget)
         meshes[part.id] = mesh
-    return PartMeshes(meshes, face_counts, source, tolerance if built else float("nan"))
+    return PartMeshes(meshes, face_counts, source, tolerance if built else float("nan"), fallback_faces,
+                      tuple(warnings))
 
 
 def place_meshes(model: Model, parts: PartMeshes) -> MeshData:
@@ -294,6 +314,18 @@ def place_meshes(model: Model, parts: PartMeshes) -> MeshData:
     return concatenated(placed_meshes, tolerance)
 
 
+def placed_fallback_faces(model: Model, parts: PartMeshes) -> list[int]:
+    """The placed faces (numbered as :func:`place_meshes` numbers them) that BRepMesh meshed for the kernel."""
+    if model.is_single:
+        return list(parts.fallback_faces.get(model.parts[0].id, ()))
+    faces: list[int] = []
+    offset = 0
+    for instance in model.instances():
+        faces.extend(offset + f for f in parts.fallback_faces.get(instance.part.id, ()))
+        offset += parts.face_counts.get(instance.part.id, 0)
+    return faces
+
+
 def make_mesh(
     model: Model, options: ExportOptions, max_triangles: int | None = None
 ) -> tuple[MeshData, dict[str, Any]]:
@@ -308,22 +340,24 @@ def make_mesh(
 def _export_mesh(
     model: Model, fmt: str, handler: Handler, options: ExportOptions, max_triangles: int | None = None
 ) -> tuple[bytes, dict[str, Any]]:
-    mesh, source = make_mesh(model, options, max_triangles)
+    parts = mesh_parts(model, options, max_triangles)
+    mesh, source = place_meshes(model, parts), parts.source
     if mesh.triangles.shape[0] == 0:
         # Degenerate faces (zero area everywhere) leave no triangle; an empty mesh file helps nobody.
         raise ExchangeError(f"the model's mesh has no triangles (its faces have no area); no {fmt} written", "model")
     assert handler.write is not None
     written = handler.write(mesh, model, options)
     shift = written.rounding
-    warnings = list(written.warnings)
+    warnings = [*parts.warnings, *written.warnings]
     report = mesh_summary(mesh)
     report.update(source)
     if mesh.deviation is not None:
         report["deviation"] = None if not np.isfinite(shift) else mesh.deviation + shift
     if shift and np.isfinite(shift):
         warnings.append(f"the format rounds coordinates (by up to {shift:.3g} mm), included in the deviation")
-    if "occ" in mesh.mesher.split("+") and any(part.brep is not None for part in model.parts):
-        warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
+    if options.mesher == "occ" and any(part.brep is not None for part in model.parts):
+        warnings.append("imported B-rep faces meshed with OpenCascade's BRepMesh (mesher=occ)")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
-                  unit="mm", curves=curve_count(model), warnings=warnings)
+                  unit="mm", curves=curve_count(model), warnings=warnings,
+                  fallback_faces=placed_fallback_faces(model, parts) if parts.source else None)
     return written.data, report

@@ -16,7 +16,7 @@ from service.occ.properties import bounding_box, faces_in_solids, shape_report, 
 REPORT_KEYS = (
     "format", "name", "valid", "watertight", "volume", "area", "bbox", "centroid", "faces", "solids", "shells",
     "edges", "curves", "triangles", "vertices", "tolerance", "deviation", "mesher", "angular_tolerance", "unit",
-    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings",
+    "schema", "iges_mode", "exact_volume", "exact_area", "fallback_faces", "bytes", "warnings",
 )
 
 

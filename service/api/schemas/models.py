@@ -137,7 +137,9 @@ class ExportQuery(BaseModel):
     )
     ascii: bool = Field(default=False, description="STL / PLY: text instead of binary.")
     mesher: Mesher = Field(
-        default="knotwork", description="Mesh formats: Knotwork's tessellator or OpenCascade's BRepMesh."
+        default="knotwork",
+        description="Mesh formats: Knotwork's tessellator (imported B-reps too: trimmed faces, watertight, a face "
+        "it cannot mesh filled from BRepMesh and listed in the report's fallback_faces) or OpenCascade's BRepMesh.",
     )
     timestamp: str | None = Field(
         default=None,
