@@ -577,8 +577,9 @@ paths:
         description: sha256 hex digest of the model.
       responses:
         '200':
-          description: The model as its document JSON (nodes and parts, version 1); an imported B-rep part becomes one NURBS
-            face per face.
+          description: The model as its document JSON (nodes and parts, version 1); an imported B-rep part becomes a kernel
+            body (trimmed NURBS faces sharing edges), or untrimmed NURBS patches with a warning when one of its faces cannot
+            be converted.
           content:
             application/json:
               schema:
@@ -4086,9 +4087,12 @@ components:
           enum:
           - geometry
           - brep
+          - body
           - mesh
+          - mixed
           title: Kind
-          description: Kernel NURBS geometry, an imported B-rep or an imported mesh.
+          description: Kernel NURBS geometry, an imported B-rep, a kernel B-rep body (trimmed faces), an imported mesh, or
+            kernel and mesh parts mixed.
         faces:
           type: integer
           title: Faces
@@ -4306,6 +4310,13 @@ components:
           anyOf:
           - $ref: '#/components/schemas/MeshInSchema'
           - type: 'null'
+        body:
+          anyOf:
+          - $ref: '#/components/schemas/BRepBody'
+          - type: 'null'
+          title: Body
+          description: 'A kernel B-rep body: trimmed NURBS faces sharing edges, shells and solids (the wire format of geometry.brep,
+            BRepBody); validated in full when the document is read. face_colors are then per body face.'
       additionalProperties: false
       type: object
       required:
@@ -5070,6 +5081,235 @@ components:
         tolerance: 1.0e-09
         type: torus
         warnings: []
+    BRepBody:
+      title: brep_body
+      type: object
+      required:
+      - type
+      - version
+      - vertices
+      - edges
+      - faces
+      additionalProperties: false
+      properties:
+        type:
+          const: brep_body
+        version:
+          const: 1
+        vertices:
+          type: array
+          maxItems: 1000000
+          items:
+            $ref: '#/components/schemas/BRepBody_vertex'
+        edges:
+          type: array
+          maxItems: 1000000
+          items:
+            $ref: '#/components/schemas/BRepBody_edge'
+        faces:
+          type: array
+          maxItems: 1000000
+          items:
+            $ref: '#/components/schemas/BRepBody_face'
+        shells:
+          type: array
+          maxItems: 1000000
+          items:
+            type: object
+            required:
+            - faces
+            additionalProperties: false
+            properties:
+              faces:
+                type: array
+                items:
+                  type: integer
+                  minimum: 0
+                uniqueItems: true
+        solids:
+          type: array
+          maxItems: 1000000
+          items:
+            type: object
+            required:
+            - shells
+            additionalProperties: false
+            properties:
+              shells:
+                type: array
+                items:
+                  type: integer
+                  minimum: 0
+                uniqueItems: true
+    BRepBody_bspline_curve:
+      type: object
+      required:
+      - degree
+      - knots
+      - control_points
+      additionalProperties: false
+      properties:
+        type:
+          const: bspline_curve
+        degree:
+          type: integer
+          minimum: 1
+          maximum: 25
+        knots:
+          type: array
+          items:
+            type: number
+        control_points:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+            minItems: 1
+        weights:
+          oneOf:
+          - type: 'null'
+          - type: array
+            items:
+              type: number
+    BRepBody_bspline_surface:
+      type: object
+      required:
+      - degree_u
+      - degree_v
+      - knots_u
+      - knots_v
+      - control_points
+      additionalProperties: false
+      properties:
+        type:
+          const: bspline_surface
+        degree_u:
+          type: integer
+          minimum: 1
+          maximum: 25
+        degree_v:
+          type: integer
+          minimum: 1
+          maximum: 25
+        knots_u:
+          type: array
+          items:
+            type: number
+        knots_v:
+          type: array
+          items:
+            type: number
+        control_points:
+          type: array
+          items:
+            type: array
+            items:
+              type: array
+              items:
+                type: number
+              minItems: 3
+              maxItems: 3
+        weights:
+          oneOf:
+          - type: 'null'
+          - type: array
+            items:
+              type: array
+              items:
+                type: number
+    BRepBody_vertex:
+      type: object
+      required:
+      - point
+      additionalProperties: false
+      properties:
+        point:
+          type: array
+          items:
+            type: number
+          minItems: 3
+          maxItems: 3
+        tolerance:
+          type: number
+          exclusiveMinimum: 0
+    BRepBody_edge:
+      type: object
+      required:
+      - curve
+      - range
+      - vertices
+      additionalProperties: false
+      properties:
+        curve:
+          description: 3D; null for a degenerate edge (a pole)
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/BRepBody_bspline_curve'
+        range:
+          type: array
+          items:
+            type: number
+          minItems: 2
+          maxItems: 2
+        vertices:
+          type: array
+          items:
+            type: integer
+            minimum: 0
+          minItems: 2
+          maxItems: 2
+        tolerance:
+          type: number
+          exclusiveMinimum: 0
+    BRepBody_trim:
+      type: object
+      required:
+      - pcurve
+      additionalProperties: false
+      properties:
+        edge:
+          type: integer
+          minimum: 0
+          description: required in a body; the trim takes the edge's range
+        forward:
+          type: boolean
+          default: true
+        pcurve:
+          $ref: '#/components/schemas/BRepBody_bspline_curve'
+          description: 2D, in the surface's (u, v)
+        range:
+          type: array
+          items:
+            type: number
+          minItems: 2
+          maxItems: 2
+          description: standalone faces; default the p-curve's domain
+    BRepBody_face:
+      type: object
+      required:
+      - surface
+      - loops
+      additionalProperties: false
+      properties:
+        type:
+          const: trimmed_face
+        surface:
+          $ref: '#/components/schemas/BRepBody_bspline_surface'
+        reversed:
+          type: boolean
+          default: false
+        tolerance:
+          type: number
+          exclusiveMinimum: 0
+        loops:
+          description: loops[0] outer, counter-clockwise in (u, v); the others holes, clockwise
+          type: array
+          items:
+            type: array
+            minItems: 1
+            items:
+              $ref: '#/components/schemas/BRepBody_trim'
   securitySchemes:
     ApiKey:
       type: apiKey

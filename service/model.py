@@ -6,8 +6,9 @@ A :class:`Model` IS the document, an immutable value validated once:
   (instancing), of exactly one kind: kernel ``faces`` / ``curves`` (untrimmed
   NURBS patches and wire curves), an imported exact B-rep (``brep``:
   OpenCascade's BREP text, so trimmed faces re-export exactly) or an imported
-  triangle ``mesh``. Issue 14 adds a fourth kind, a kernel ``body``
-  (:class:`geometry.brep.BRepBody`); :attr:`Part.kind` is where it goes.
+  triangle ``mesh``, or a kernel ``body`` (:class:`geometry.brep.BRepBody`:
+  trimmed NURBS faces sharing edges, shells and solids; issue 14);
+  :attr:`Part.kind` says which.
 - :class:`Node` is an assembly (``children``: node ids) or an instance of one
   part (``part``: a part id), placed by its LOCAL ``transform`` relative to its
   parent: a (4, 4) matrix, rigid or uniformly scaled (``s R`` with ``R`` a
@@ -36,9 +37,11 @@ JSON (:func:`model_record` / :func:`model_from_json`), version 1::
                 "children": ["n1", ...]  |  "part": "p0"}, ...],
      "parts": [{"id": "p0", "name": str, "color": ..., "face_colors": [...], "layers": [str, ...],
                 "faces": [bspline_surface, ...], "curves": [bspline_curve, ...],
-                "mesh": {"vertices": [[x, y, z], ...], "triangles": [[i, j, k], ...]}}, ...]}
+                "mesh": {"vertices": [[x, y, z], ...], "triangles": [[i, j, k], ...]},
+                "body": brep_body}, ...]}
 
-A part has ``faces`` / ``curves`` or ``mesh``. :func:`model_from_json` also
+A part has ``faces`` / ``curves``, ``mesh`` or ``body`` (the wire format of
+:meth:`geometry.brep.BRepBody.to_dict`, ``BREP_BODY_SCHEMA``). :func:`model_from_json` also
 reads the flat model of before (``{"type": "model", "name", "faces", "curves",
 "color", "face_colors", "mesh"}``), a bare curve and a bare surface dict, each
 as a one-part document (:meth:`Model.single`). Colours are sRGB in [0, 1].
@@ -70,19 +73,20 @@ from geometry.errors import GeometryError
 from service.mesh import vertex_normals
 
 if TYPE_CHECKING:
+    from geometry.brep import BRepBody
     from geometry.surface import BSplineSurface
     from geometry.tessellate import Mesh
 
 Color = tuple[float, float, float]
 
 #: What geometry a part holds (see :attr:`Part.kind`).
-PartKind = Literal["geometry", "brep", "mesh"]
+PartKind = Literal["geometry", "brep", "mesh", "body"]
 
 _HEX = re.compile(r"^#([0-9a-fA-F]{6})$")
 _MODEL_KEYS = {"type", "name", "faces", "curves", "color", "face_colors", "mesh"}
 _DOCUMENT_KEYS = {"type", "version", "name", "unit", "root", "nodes", "parts"}
 _NODE_KEYS = {"id", "name", "transform", "color", "layer", "product", "children", "part"}
-_PART_KEYS = {"id", "name", "color", "face_colors", "layers", "faces", "curves", "mesh"}
+_PART_KEYS = {"id", "name", "color", "face_colors", "layers", "faces", "curves", "mesh", "body"}
 _ID = re.compile(r"^[A-Za-z0-9_.:-]{1,64}$")
 
 #: The document JSON's version (``"version"``); a reader refuses any other.
@@ -309,9 +313,12 @@ class Part:
         Imported triangles (``geometry.tessellate.Mesh``, see :func:`make_mesh`), millimetres.
     layers : tuple of str
         The layers the source file put the part's shape on (STEP and IGES keep them).
+    body : BRepBody or None
+        A kernel B-rep body (:class:`geometry.brep.BRepBody`): trimmed faces sharing edges, in
+        millimetres; ``face_colors`` are then per body face.
 
     A part holds exactly one kind of geometry (:attr:`kind`): faces and/or
-    curves, or ``brep``, or ``mesh``.
+    curves, or ``brep``, or ``mesh``, or ``body``.
 
     Raises
     ------
@@ -328,6 +335,7 @@ class Part:
     brep: bytes | None = None
     mesh: Mesh | None = None
     layers: tuple[str, ...] = ()
+    body: BRepBody | None = None
 
     def __post_init__(self) -> None:
         _check_id(self.id, "id")
@@ -342,17 +350,28 @@ class Part:
             raise ModelError(f"a part has at most {MAX_LAYERS} layers, got {len(layers)}", "layers")
         object.__setattr__(self, "layers", tuple(dict.fromkeys(layer for layer in layers if layer)))
         kernel = bool(self.faces or self.curves)
-        kinds = int(kernel) + int(self.brep is not None) + int(self.mesh is not None)
+        kinds = int(kernel) + int(self.brep is not None) + int(self.mesh is not None) + int(self.body is not None)
         if kinds == 0:
-            raise ModelError("a part needs at least one face, curve, B-rep or mesh", "faces")
+            raise ModelError("a part needs at least one face, curve, B-rep, mesh or body", "faces")
         if kinds > 1:
-            where = "brep" if self.brep is not None else "mesh"
-            raise ModelError("a part holds one kind of geometry: kernel faces and curves, a B-rep or a mesh", where)
+            where = "brep" if self.brep is not None else "mesh" if self.mesh is not None else "body"
+            raise ModelError(
+                "a part holds one kind of geometry: kernel faces and curves, a B-rep, a mesh or a body", where)
+        if self.body is not None:
+            from geometry.brep import BRepBody
+
+            if not isinstance(self.body, BRepBody):
+                raise ModelError(f"body must be a BRepBody, got {type(self.body).__name__}", "body")
+            if self.body.n_faces == 0:
+                raise ModelError("a body part needs at least one face", "body")
+            if self.face_colors and len(self.face_colors) != self.body.n_faces:
+                raise ModelError(f"face_colors must have one entry per body face ({self.body.n_faces}), "
+                                 f"got {len(self.face_colors)}", "face_colors")
         if self.brep is not None and not isinstance(self.brep, bytes):
             raise ModelError(f"brep must be bytes (BREP text), got {type(self.brep).__name__}", "brep")
         if self.mesh is not None and self.face_colors:
             raise ModelError("a mesh part has no face_colors", "face_colors")
-        if self.face_colors and self.brep is None and len(self.face_colors) != len(self.faces):
+        if self.face_colors and self.brep is None and self.body is None and len(self.face_colors) != len(self.faces):
             raise ModelError(
                 f"face_colors must have one entry per face ({len(self.faces)}), got {len(self.face_colors)}",
                 "face_colors",
@@ -360,9 +379,12 @@ class Part:
 
     @property
     def kind(self) -> PartKind:
-        """``"brep"`` (an imported B-rep), ``"mesh"`` (imported triangles) or ``"geometry"`` (kernel NURBS)."""
+        """``"brep"`` (an imported B-rep), ``"mesh"`` (imported triangles), ``"body"`` (a kernel B-rep body) or
+        ``"geometry"`` (kernel NURBS patches and curves)."""
         if self.brep is not None:
             return "brep"
+        if self.body is not None:
+            return "body"
         if self.mesh is not None:
             return "mesh"
         return "geometry"
@@ -373,6 +395,10 @@ class Part:
         if (self.id, self.name, self.color, self.face_colors, self.faces, self.curves, self.brep, self.layers) != (
                 other.id, other.name, other.color, other.face_colors, other.faces, other.curves, other.brep,
                 other.layers):
+            return False
+        if (self.body is None) != (other.body is None):
+            return False
+        if self.body is not None and other.body is not None and self.body.to_dict() != other.body.to_dict():
             return False
         if self.mesh is None or other.mesh is None:
             return self.mesh is other.mesh
@@ -604,13 +630,15 @@ class Model:
         mesh: Mesh | None = None,
         layers: Sequence[str] = (),
         unit: str | None = "mm",
+        body: BRepBody | None = None,
     ) -> Model:
         """A one-part document: root node ``n0`` named like the model, placing part ``p0`` (also so named).
 
         The part holds the geometry and the colours (see :class:`Part`).
         """
         cleaned = sanitize_name(name)
-        part = Part("p0", cleaned, color, tuple(face_colors), tuple(faces), tuple(curves), brep, mesh, tuple(layers))
+        part = Part("p0", cleaned, color, tuple(face_colors), tuple(faces), tuple(curves), brep, mesh, tuple(layers),
+                    body)
         return cls(cleaned, (part,), (Node("n0", cleaned, part="p0"),), "n0", unit)
 
     def renamed(self, name: str) -> Model:
@@ -798,6 +826,16 @@ def _mesh_from(data: Any, field: str = "mesh") -> Mesh:
     return make_mesh(vertices, triangles, field)
 
 
+def _body_from(data: Any, field: str) -> BRepBody:
+    """A kernel body from its wire format (:meth:`geometry.brep.BRepBody.from_dict` checks every field)."""
+    from geometry.brep import BRepBody
+
+    try:
+        return BRepBody.from_dict(data)
+    except GeometryError as exc:
+        raise _prefixed(exc, field) from None
+
+
 def make_mesh(vertices: Any, triangles: Any, field: str = "mesh") -> Mesh:
     """A kernel ``Mesh`` holding imported triangles.
 
@@ -860,16 +898,17 @@ def _part_geometry(data: Mapping[str, Any], where: str, part_id: str, name: str,
     raw_colors = _list(data, "face_colors", where)
     face_colors = tuple(parse_color(c, f"{where}face_colors[{i}]") for i, c in enumerate(raw_colors))
     mesh = None if data.get("mesh") is None else _mesh_from(data["mesh"], f"{where}mesh")
-    if brep is None and face_colors and len(face_colors) != len(faces):
+    body = None if data.get("body") is None else _body_from(data["body"], f"{where}body")
+    if brep is None and body is None and face_colors and len(face_colors) != len(faces):
         raise ModelError(f"face_colors must have one entry per face ({len(faces)}), got {len(face_colors)}",
                          f"{where}face_colors")
     if brep is not None:
         # The stored record of a B-rep part: its geometry is the BREP text, not these keys.
         faces, curves = (), ()
-    elif not faces and not curves and mesh is None:
-        raise ModelError("a model needs at least one face, curve or mesh", f"{where}faces")
+    elif not faces and not curves and mesh is None and body is None:
+        raise ModelError("a model needs at least one face, curve, mesh or body", f"{where}faces")
     try:
-        return Part(part_id, name, color, face_colors, faces, curves, brep, mesh, tuple(layers))
+        return Part(part_id, name, color, face_colors, faces, curves, brep, mesh, tuple(layers), body)
     except ModelError as exc:
         raise _prefix_error(exc, where.rstrip(".")) if where else exc from None
 
@@ -1030,6 +1069,8 @@ def part_record(part: Part, brep: Literal["omit", "digest"] = "omit") -> dict[st
             "vertices": np.asarray(part.mesh.vertices).tolist(),
             "triangles": np.asarray(part.mesh.triangles).tolist(),
         }
+    if part.body is not None:
+        out["body"] = part.body.to_dict()
     return out
 
 

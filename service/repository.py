@@ -134,10 +134,14 @@ def _now() -> str:
 
 def model_kind(model: Model) -> str:
     """What the document's parts hold: ``"geometry"`` (kernel NURBS only), ``"brep"`` (an imported B-rep
-    part among them), ``"mesh"`` (imported triangles only) or ``"mixed"`` (kernel and mesh parts)."""
+    part among them), ``"body"`` (a kernel B-rep body among them, no imported B-rep: meshed and written
+    through OpenCascade, like a B-rep), ``"mesh"`` (imported triangles only) or ``"mixed"`` (kernel and
+    mesh parts)."""
     kinds = {part.kind for part in model.parts}
     if "brep" in kinds:
         return "brep"
+    if "body" in kinds:
+        return "body"
     if len(kinds) == 1:
         return kinds.pop()
     return "mixed"
@@ -164,7 +168,8 @@ def save_model(
         "id": model_id,
         "name": model.name,
         "kind": model_kind(model),
-        "faces": sum(len(instance.part.faces) for instance in instances),
+        "faces": sum(len(instance.part.faces) if instance.part.body is None else instance.part.body.n_faces
+                     for instance in instances),
         "curves": sum(len(instance.part.curves) for instance in instances),
         "color": body["parts"][0]["color"] if model.is_single else None,
         "parts": len(model.parts),

@@ -61,8 +61,12 @@ def test_convert_json_to_step_and_back(workdir):
     result = knotwork("convert", "torus.step", "again.json", cwd=workdir)
     assert result.returncode == 0, result.stderr
     document = json.loads((workdir / "again.json").read_text())
-    assert len(document["parts"][0]["faces"]) == 1
-    np.testing.assert_allclose(document["parts"][0]["faces"][0]["control_points"],
+    # an imported B-rep's JSON is its trimmed body (issue 14); the torus's periodic surface comes unclamped
+    from geometry.brep import BRepBody
+
+    body = BRepBody.from_dict(document["parts"][0]["body"])
+    assert body.n_faces == 1 and document["parts"][0]["faces"] == []
+    np.testing.assert_allclose(body.faces[0].surface.clamp().control_points,
                                primitives.torus(5.0, 1.5).control_points, rtol=5e-16, atol=1e-15)
 
 

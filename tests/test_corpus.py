@@ -33,7 +33,6 @@ from OCP.TopAbs import TopAbs_FACE, TopAbs_IN
 from OCP.TopoDS import TopoDS_Shape
 from shared_corpus import CORPUS  # noqa: E402
 
-from geometry.surface import BSplineSurface
 from service.exchange import ExportOptions, export_model, format_from_filename, import_model
 from service.exchange.kernel_json import model_to_json
 from service.occ import bridge
@@ -162,18 +161,24 @@ def face_samples(face, count: int = 7) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", FILES)
-def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
+def test_converts_to_one_trimmed_nurbs_face_per_brep_face(imported, name):
+    """The JSON of an imported part is its trimmed body (issue 14; it was one untrimmed patch per face): one
+    body face per B-rep face, in ``TopExp`` order, on a surface the face's own points lie on."""
+    from geometry.brep import BRepBody
+
     model = imported[name].model
     document = model_to_json(model)
     shape = bridge.brep_from_bytes(model.parts[0].brep)
     faces = bridge.iter_faces(shape)
-    assert len(document["parts"][0]["faces"]) == len(faces) == imported[name].report["faces"]
+    assert document["parts"][0]["faces"] == []
+    body = BRepBody.from_dict(document["parts"][0]["body"])
+    assert body.n_faces == len(faces) == imported[name].report["faces"]
     diagonal = float(np.linalg.norm(np.subtract(imported[name].report["bbox"]["max"],
                                                 imported[name].report["bbox"]["min"])))
     bound = 1e-9 * diagonal  # conversions to NURBS are exact for the analytic surfaces in these files
     sampled = 0
-    for face, data in zip(faces, document["parts"][0]["faces"]):
-        surface = BSplineSurface.from_dict(data)
+    for face, kernel_face in zip(faces, body.faces):
+        surface = kernel_face.surface.clamp()
         occ = bridge.surface_to_occ(surface)
         for point in face_samples(face):
             projection = GeomAPI_ProjectPointOnSurf(gp_Pnt(*point), occ)
@@ -186,4 +191,4 @@ def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
 def test_converted_json_reimports(imported):
     result = export_model(imported["cax-if_sg1-c5-214.stp"].model, "json")
     back = import_model(result.data, "json")
-    assert len(back.model.parts[0].faces) == 16
+    assert back.model.parts[0].kind == "body" and back.model.parts[0].body.n_faces == 16

@@ -61,8 +61,14 @@ def patch(rational: bool, seed: int = 2) -> BSplineSurface:
 
 
 def faces_back(result) -> list[BSplineSurface]:
+    """The surfaces of an imported part's kernel JSON: its trimmed body's faces (issue 14; the JSON held one
+    untrimmed patch per face before, a reversed face's u direction flipped, where a body face says ``reversed``)."""
+    from geometry.brep import BRepBody
+
     document = model_to_json(result.model)
-    return [BSplineSurface.from_dict(f) for f in document["parts"][0]["faces"]]
+    body = BRepBody.from_dict(document["parts"][0]["body"])
+    surfaces = [face.surface.clamp() for face in body.faces]  # periodic sources come unclamped
+    return [s.reverse("u") if face.reversed else s for s, face in zip(surfaces, body.faces)]
 
 
 #: The files carry every digit (17 significant, see service.occ.text), but OpenCascade's STEP and

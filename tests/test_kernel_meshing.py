@@ -25,7 +25,6 @@ from OCP.TopAbs import TopAbs_INTERNAL
 from OCP.TopoDS import TopoDS_Compound
 from shared_corpus import CORPUS
 
-import geometry.tessellate_brep as tessellate_brep
 from service.exchange import ExportOptions, export_model, import_model
 from service.occ.bridge import brep_to_bytes, iter_faces
 from service.occ.kernel_meshing import mesh_shape_kernel
@@ -104,15 +103,18 @@ def test_assembly_exports_are_watertight_per_solid(fmt):
 
 
 def refuse_rational_faces(monkeypatch) -> None:
-    """The kernel refuses every face on a rational surface (here: the plate's cylinder), as if it could not mesh it."""
-    original = tessellate_brep._mesh_face
+    """The kernel refuses every face on a rational surface (here: the plate's cylinder), as if it could not mesh it
+    (the hook ``tests/test_tessellate_brep.py`` uses to refuse a face)."""
+    import geometry.tessellate_brep as module
+
+    original = module._mesh_face
 
     def refusing(face, boundary, points3d, tol, angular):
         if face.surface.weights is not None:
-            return tessellate_brep._failed("refused by the test")
+            return module._failed("refused by the test")
         return original(face, boundary, points3d, tol, angular)
 
-    monkeypatch.setattr(tessellate_brep, "_mesh_face", refusing)
+    monkeypatch.setattr(module, "_mesh_face", refusing)
 
 
 def test_a_face_the_kernel_refuses_is_filled_from_brepmesh_and_stays_stitched(monkeypatch, tmp_path):

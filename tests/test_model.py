@@ -11,7 +11,6 @@ from OCP.TopAbs import TopAbs_FACE
 
 import geometry
 from geometry import primitives
-from geometry.surface import BSplineSurface
 from service.exchange.kernel_json import model_to_json
 from service.model import Model, ModelError, model_digest, model_from_json, parse_color
 from service.occ import bridge
@@ -121,21 +120,23 @@ def test_mesh_model_json_round_trip():
     assert model_digest(again) == model_digest(model)
 
 
-def test_imported_brep_becomes_one_nurbs_face_per_brep_face():
+def test_imported_brep_becomes_its_trimmed_kernel_body():
+    """Issue 14 changed this: the JSON of an imported B-rep carries its trimmed body (it held one untrimmed
+    patch per face, the caps' squares covering their discs); the caps' areas are now the discs'."""
+    from geometry.brep import BRepBody
+
     shape = BRepPrimAPI_MakeCylinder(2.0, 5.0).Shape()
     model = Model.single("cyl", brep=bridge.brep_to_bytes(shape))
     document = model_to_json(model)
-    assert len(document["parts"][0]["faces"]) == bridge.count(shape, TopAbs_FACE) == 3
-    faces = [BSplineSurface.from_dict(f) for f in document["parts"][0]["faces"]]
-    # the side is an exact rational cylinder; the caps are untrimmed patches covering the discs
-    side = max(faces, key=lambda s: s.area())
-    assert side.area() == pytest.approx(2 * np.pi * 2.0 * 5.0, rel=1e-12)
-    caps = [f for f in faces if f is not side]
-    for cap in caps:
-        assert cap.area() >= np.pi * 4.0 - 1e-9  # the square patch covers the disc
+    assert document["parts"][0]["faces"] == []
+    body = BRepBody.from_dict(document["parts"][0]["body"])
+    assert body.n_faces == bridge.count(shape, TopAbs_FACE) == 3
+    areas = np.sort(body.mass_properties().face_areas)
+    np.testing.assert_allclose(areas, [np.pi * 4.0, np.pi * 4.0, 2 * np.pi * 2.0 * 5.0], rtol=1e-9)
+    assert body.mass_properties().volume == pytest.approx(np.pi * 4.0 * 5.0, rel=1e-9)
     box = Model.single("box", brep=bridge.brep_to_bytes(BRepPrimAPI_MakeBox(1.0, 2.0, 3.0).Shape()))
-    areas = sorted(BSplineSurface.from_dict(f).area() for f in model_to_json(box)["parts"][0]["faces"])
-    np.testing.assert_allclose(areas, [2, 2, 3, 3, 6, 6], rtol=1e-12)
+    box_body = BRepBody.from_dict(model_to_json(box)["parts"][0]["body"])
+    np.testing.assert_allclose(np.sort(box_body.mass_properties().face_areas), [2, 2, 3, 3, 6, 6], rtol=1e-12)
 
 
 def test_model_rejects_bad_face_colors_directly():

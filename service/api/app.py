@@ -111,6 +111,20 @@ class APIKeyMiddleware:
         await self.app(scope, receive, send)
 
 
+def brep_body_components() -> dict[str, Any]:
+    """``BREP_BODY_SCHEMA`` (:mod:`geometry.brep`) as OpenAPI components: ``BRepBody`` and its ``$defs``, each
+    ``BRepBody_<name>``, references rewritten to point at them."""
+    import json
+
+    from geometry.brep import BREP_BODY_SCHEMA
+
+    text = json.dumps(BREP_BODY_SCHEMA).replace('"#/$defs/', '"#/components/schemas/BRepBody_')
+    schema = json.loads(text)
+    definitions = schema.pop("$defs", {})
+    schema.pop("$schema", None)
+    return {"BRepBody": schema, **{f"BRepBody_{name}": value for name, value in definitions.items()}}
+
+
 def _openapi(app: FastAPI) -> dict[str, Any]:
     if app.openapi_schema:
         return app.openapi_schema
@@ -121,7 +135,8 @@ def _openapi(app: FastAPI) -> dict[str, Any]:
         routes=app.routes,
         tags=app.openapi_tags,
     )
-    document.setdefault("components", {})["securitySchemes"] = {
+    document.setdefault("components", {}).setdefault("schemas", {}).update(brep_body_components())
+    document["components"]["securitySchemes"] = {
         "ApiKey": {
             "type": "apiKey",
             "in": "header",

@@ -30,7 +30,7 @@ from service.occ.bridge import (
     shape_from_part,
 )
 from service.occ.bridge import placed as placed_shape
-from service.occ.kernel_meshing import mesh_shape_kernel
+from service.occ.kernel_meshing import mesh_body_kernel, mesh_faces_in_order, mesh_shape_kernel
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
 from service.occ.sandbox import SandboxError, isolated
@@ -47,10 +47,10 @@ if TYPE_CHECKING:
 def in_sandbox(model: Model, mesh_format: bool, options: ExportOptions) -> bool:
     """True when exporting ``model`` runs OpenCascade on imported geometry, or BRepMesh: contained in the sandbox.
 
-    An imported B-rep part is always meshed and written by OpenCascade; BRepMesh has no triangle
-    budget of its own (``mesher="occ"`` on kernel faces).
+    An imported B-rep part (or a kernel body, built into OpenCascade topology) is always written by
+    OpenCascade; BRepMesh has no triangle budget of its own (``mesher="occ"`` on kernel faces).
     """
-    if any(part.brep is not None for part in model.parts):
+    if any(part.brep is not None or part.body is not None for part in model.parts):
         return True
     return mesh_format and options.mesher == "occ" and any(part.faces for part in model.parts)
 
@@ -221,7 +221,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
     scales = _max_scales(model)
     # Before sewing and integrating: a refusal costs no OpenCascade work.
     check_placed_faces(kernel_faces_placed(model), options.tolerance, options.relative, budget)
-    exact_parts = [part for part in model.parts if part.brep is not None or part.faces]
+    exact_parts = [part for part in model.parts if part.brep is not None or part.body is not None or part.faces]
     if not exact_parts and not any(part.mesh is not None for part in model.parts):
         raise ExchangeError("a mesh format needs faces or a mesh; this model has only curves", "model")
     built = {part.id: shape_from_part(part) for part in exact_parts}
@@ -243,7 +243,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
             tolerance *= _diagonal(box)
             if tolerance <= 0:
                 raise ExchangeError("the model has no extent to scale a relative tolerance by", "tolerance")
-        if any(part.brep is not None for part in exact_parts) or options.mesher == "occ":
+        if any(part.brep is not None or part.body is not None for part in exact_parts) or options.mesher == "occ":
             diagonal = _diagonal(box)
             if tolerance < MIN_BREPMESH_RTOL * diagonal:
                 raise ExchangeError(
@@ -263,13 +263,22 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
         elif part.id in built:
             part_tolerance = tolerance / scales[part.id]
             remaining = max(0, budget - used) // counts[part.id]
-            if part.brep is not None and options.mesher == "knotwork":
+            if part.body is not None and options.mesher == "knotwork":
+                kernel = mesh_body_kernel(part.body, built[part.id], part_tolerance, options.angular_tolerance,
+                                          remaining)
+            elif part.brep is not None and options.mesher == "knotwork":
                 kernel = mesh_shape_kernel(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
+            else:
+                kernel = None
+            if kernel is not None:
                 mesh = kernel.mesh
                 if kernel.fallback_faces:
                     fallback_faces[part.id] = kernel.fallback_faces
                 prefix = "" if model.is_single else f"part {part.id}: "
                 warnings.extend(prefix + warning for warning in kernel.warnings)
+            elif part.body is not None:
+                mesh = mesh_faces_in_order(built[part.id].shape, built[part.id].faces, part_tolerance,
+                                           options.angular_tolerance, remaining)
             elif part.brep is not None or options.mesher == "occ":
                 mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
             else:

@@ -6,8 +6,9 @@ B-rep its parts sew into, placed (OpenCascade); writing gives
 :func:`model_to_json`.
 
 :func:`model_to_json` is :func:`service.model.model_record` plus, for each
-imported B-rep part, one NURBS face per B-rep face and its free edges as
-curves (:func:`service.occ.bridge.brep_geometry`). That conversion runs
+imported B-rep part, its kernel body (trimmed NURBS faces sharing edges,
+:func:`service.occ.brep_bridge.body_from_shape`; see :func:`document_json`
+for a face that cannot be converted). That conversion runs
 OpenCascade on imported geometry, so it runs in the sandbox
 (:mod:`service.occ.sandbox`), and OpenCascade is imported only then: a kernel
 document's JSON needs none.
@@ -31,34 +32,56 @@ if TYPE_CHECKING:
 
 
 def model_to_json(model: Model) -> dict[str, Any]:
-    """The document's JSON (see :mod:`service.model`), each imported B-rep part's faces and free edges as NURBS.
+    """The document's JSON (see :mod:`service.model`), each imported B-rep part as a kernel body (trimmed).
 
-    An imported B-rep part gets one NURBS face per B-rep face, in ``TopExp``
-    order (the order of its ``face_colors``): the face's underlying surface
-    converted to NURBS (``BRepBuilderAPI_NurbsConvert``, exact for analytic
-    surfaces) and restricted to the face's bounding box in parameter space.
-    The trimming curves (holes, non-rectangular outlines) are not represented,
-    so these faces are untrimmed patches that cover at least the B-rep face;
-    curves are the B-rep's free edges. All B-rep parts are converted in one
-    sandboxed child.
+    See :func:`document_json`, which also says which faces could not be converted.
+    """
+    return document_json(model)[0]
+
+
+def document_json(model: Model) -> tuple[dict[str, Any], list[str]]:
+    """The document's JSON and the warnings of converting its imported B-rep parts.
+
+    An imported B-rep part becomes a ``body`` part (:class:`geometry.brep.BRepBody`: every face as NURBS
+    with its trims, edges shared, shells and solids; :func:`service.occ.brep_bridge.body_from_shape`),
+    faces in ``TopExp`` order (the order of its ``face_colors``), so JSON -> STEP gives the same part.
+    When a face cannot be converted, the part keeps the untrimmed form instead (one NURBS patch per B-rep
+    face over the face's parameter box, free edges as curves: :func:`service.occ.bridge.brep_geometry`)
+    and a warning names the faces: one bad face never fails the file. All B-rep parts are converted in
+    one sandboxed child.
     """
     out = model_record(model, "omit")
+    warnings: list[str] = []
     breps = [(i, part.brep) for i, part in enumerate(model.parts) if part.brep is not None]
     if breps:
         from service.occ.sandbox import isolated
 
         converted = isolated(_brep_parts_geometry, [brep for _, brep in breps], what="the NURBS conversion")
-        for (i, _), (faces, curves) in zip(breps, converted):
-            out["parts"][i]["faces"] = faces
-            out["parts"][i]["curves"] = curves
+        for (i, _), (geometry, failures) in zip(breps, converted):
+            out["parts"][i].update(geometry)
+            if failures:
+                part = model.parts[i]
+                where = "" if model.is_single else f"part {part.id}: "
+                warnings.append(f"{where}{len(failures)} face(s) could not be converted to trimmed kernel faces, "
+                                f"so the part is written as untrimmed NURBS patches: {'; '.join(failures[:5])}")
+    return out, warnings
+
+
+def _brep_parts_geometry(breps: list[bytes]) -> list[tuple[dict[str, Any], list[str]]]:
+    """In the sandbox: each BREP text as ``{"body": ...}`` (or ``{"faces", "curves"}`` untrimmed) and the
+    faces that failed the conversion."""
+    from service.occ.brep_bridge import body_from_shape
+    from service.occ.bridge import brep_from_bytes, brep_geometry
+
+    out: list[tuple[dict[str, Any], list[str]]] = []
+    for brep in breps:
+        conversion = body_from_shape(brep_from_bytes(brep))
+        if not conversion.failures and conversion.body.n_faces:
+            out.append(({"faces": [], "curves": [], "body": conversion.body.to_dict()}, []))
+            continue
+        faces, curves = brep_geometry(brep)
+        out.append(({"faces": faces, "curves": curves}, [f"face {f.face}: {f.reason}" for f in conversion.failures]))
     return out
-
-
-def _brep_parts_geometry(breps: list[bytes]) -> list[tuple[list[dict[str, Any]], list[dict[str, Any]]]]:
-    """In the sandbox: :func:`service.occ.bridge.brep_geometry` of each BREP text."""
-    from service.occ.bridge import brep_geometry
-
-    return [brep_geometry(brep) for brep in breps]
 
 
 def read_file(data: bytes, name: str | None = None) -> tuple[Model, dict[str, Any]]:
@@ -108,15 +131,17 @@ def write_file(model: Model, options: ExportOptions) -> Written:
     from service.occ.sandbox import SandboxError
 
     try:
-        document = model_to_json(model)
+        document, warnings = document_json(model)
     except ModelError as exc:
         raise ExchangeError(exc.message, "model") from None
     except SandboxError as exc:
         raise ExchangeError(f"the imported B-rep could not be converted to NURBS: {exc.message}", "model") from None
     data = json.dumps(document, separators=(",", ":"), allow_nan=False).encode("utf-8")
-    per_part = {p["id"]: (len(p["faces"]), len(p["curves"])) for p in document["parts"]}
+    per_part = {p["id"]: (len(p["body"]["faces"]) if p.get("body") else len(p["faces"]), len(p["curves"]))
+                for p in document["parts"]}
     placed = [per_part[instance.part.id] for instance in model.instances()]
-    return Written(data, {"faces": sum(f for f, _ in placed), "curves": sum(c for _, c in placed), "unit": "mm"})
+    return Written(data, {"faces": sum(f for f, _ in placed), "curves": sum(c for _, c in placed), "unit": "mm",
+                          "warnings": warnings})
 
 
 HANDLERS = {"json": Handler("model", read=read_file, write=write_file)}

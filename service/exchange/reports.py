@@ -37,6 +37,8 @@ def part_report(part: Part, built: BuiltShape) -> dict[str, Any]:
     closed part); a part mixing solids with open faces, and imported B-reps (trimmed faces),
     are integrated by OpenCascade.
     """
+    if part.body is not None:
+        return shape_report(built.shape, body_properties(part.body))
     if part.brep is not None or not part.faces:
         return shape_report(built.shape)
     faces = reoriented_faces(part, built)
@@ -54,6 +56,25 @@ def part_report(part: Part, built: BuiltShape) -> dict[str, Any]:
     else:
         volume = volume_properties(built.shape)
     return shape_report(built.shape, (volume, surface))
+
+
+def body_properties(body: Any) -> tuple[tuple[float, list[float]] | None, tuple[float, list[float]]]:
+    """``(volume, area)`` of a kernel body as :func:`shape_report` takes them, by the kernel's quadrature.
+
+    :meth:`geometry.brep.BRepBody.mass_properties` integrates over the trimmed faces (converged to
+    ``TRIMMED_QUADRATURE_RTOL``); the volume is that of the body's solids (None when it has none), the
+    centroid the volume's, or the area's (from the faces' area moments) when there is no solid.
+    """
+    properties = body.mass_properties()
+    if len(body.solids):
+        volume = (float(properties.volume), np.asarray(properties.centroid, dtype=float).tolist())
+        return volume, (float(properties.area), volume[1])
+    from geometry.brep_properties import integrate_faces
+
+    values = integrate_faces(body.faces)[0]
+    area = float(values[:, 0].sum())
+    centroid = (values[:, 2:5].sum(axis=0) / area).tolist() if area > 0 else [0.0, 0.0, 0.0]
+    return None, (area, centroid)
 
 
 def document_report(model: Model, part_reports: Mapping[str, Mapping[str, Any]],

@@ -895,6 +895,11 @@ def shape_from_body(body: BRepBody) -> TopoDS_Shape:
         The solid when the body is one solid and nothing else; otherwise a compound of its solids, the
         shells in no solid, the faces in no shell and the edges no face uses.
     """
+    return shape_and_faces_from_body(body)[0]
+
+
+def shape_and_faces_from_body(body: BRepBody) -> tuple[TopoDS_Shape, list[TopoDS_Face]]:
+    """:func:`shape_from_body` and the shape's face made from each body face (``faces[i]`` from ``body.faces[i]``)."""
     builder = BRep_Builder()
     vertices = []
     for (x, y, z), tolerance in zip(body.vertices.tolist(), body.vertex_tolerances.tolist()):
@@ -959,9 +964,9 @@ def shape_from_body(body: BRepBody) -> TopoDS_Shape:
                                  *(faces[f] for f in body.free_faces().tolist()),
                                  *(edges[e] for e in body.free_edges().tolist())]
     if len(parts) == 1:
-        return parts[0]
+        return parts[0], faces
     compound = TopoDS_Compound()
     builder.MakeCompound(compound)
     for part in parts:
         builder.Add(compound, part)
-    return compound
+    return compound, faces

@@ -447,7 +447,8 @@ def _find_same(shape: TopoDS_Shape, face: TopoDS_Face) -> TopoDS_Face:
 def shape_from_part(part: Part) -> BuiltShape:
     """One part as one OpenCascade shape, in the part's own coordinates.
 
-    An imported B-rep is read back from its BREP text; kernel faces are sewn
+    An imported B-rep is read back from its BREP text; a kernel body is built with its own topology
+    (:func:`service.occ.brep_bridge.shape_from_body`, ``faces`` in body order); kernel faces are sewn
     (:func:`shape_from_faces`) and kernel curves added as edges; a mesh part
     becomes a faceted shape (:func:`faceted_shape`).
     """
@@ -455,6 +456,14 @@ def shape_from_part(part: Part) -> BuiltShape:
     if part.brep is not None:
         shape = brep_from_bytes(part.brep)
         return BuiltShape(shape, tuple(iter_faces(shape)), count(shape, TopAbs_SOLID), 0)
+    if part.body is not None:
+        from .brep_bridge import shape_and_faces_from_body
+
+        try:
+            shape, faces = shape_and_faces_from_body(part.body)
+        except Standard_Failure as exc:
+            raise BridgeError(f"OpenCascade could not build the body: {exc}", "body") from None
+        return BuiltShape(shape, tuple(faces), count(shape, TopAbs_SOLID), 0)
     if not part.faces and not part.curves:
         if part.mesh is not None:
             shape = faceted_shape(part.mesh)

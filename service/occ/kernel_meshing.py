@@ -17,6 +17,9 @@
 4. face indices are mapped back to the source shape's faces (``TopExp.MapShapes`` order, as
    :func:`service.occ.meshing.mesh_shape` numbers them), so face colours apply.
 
+:func:`mesh_body_kernel` does steps 2-4 for a kernel body part (:attr:`service.model.Part.body`), its
+OpenCascade faces those :func:`service.occ.bridge.shape_from_part` built from it.
+
 Where the kernel cannot take the part at all (a face the bridge cannot convert, or a fill that fails),
 the whole part is meshed by BRepMesh (:func:`service.occ.meshing.mesh_shape`) and the result says so:
 an imported file is never refused because one of its faces is unusual.
@@ -24,7 +27,8 @@ an imported file is never refused because one of its faces is unusual.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pythoncdt
@@ -38,15 +42,16 @@ from OCP.TopAbs import TopAbs_EDGE
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Face, TopoDS_Shape
+from OCP.TopTools import TopTools_IndexedMapOfShape
 
-from geometry.brep import TrimmedFace
+from geometry.brep import BRepBody, TrimmedFace
 from geometry.errors import GeometryError, ParameterError
 from geometry.tessellate_brep import BodyMesh, FaceFailure, closest_points, tessellate_body, triangle_deviations
 from service.budget import MAX_TRIANGLES, check_triangle_count
 from service.mesh import MeshData
 
 from .brep_bridge import body_from_shape
-from .bridge import BridgeError, iter_faces
+from .bridge import BridgeError, BuiltShape, iter_faces
 from .meshing import mesh_shape
 
 FloatArray = NDArray[np.float64]
@@ -107,29 +112,68 @@ def mesh_shape_kernel(
     body = conversion.body
     if body.n_faces == 0:
         raise BridgeError("the shape has no faces to mesh", "file")
+    source_faces = np.asarray(conversion.source_faces, dtype=np.int64)
+    occ_faces = iter_faces(shape)
+    return _mesh_body(body, [occ_faces[int(f)] for f in source_faces], source_faces, shape, tolerance,
+                      angular_tolerance, max_triangles)
+
+
+def mesh_body_kernel(body: BRepBody, built: BuiltShape, tolerance: float, angular_tolerance: float,
+                     max_triangles: int = MAX_TRIANGLES) -> KernelMeshing:
+    """Mesh a kernel body part (:attr:`service.model.Part.body`) as :func:`mesh_shape_kernel` meshes a shape.
+
+    Parameters
+    ----------
+    body : BRepBody
+    built : BuiltShape
+        The body built by :func:`service.occ.bridge.shape_from_part` (``faces`` in body order): BRepMesh
+        meshes its faces where the kernel cannot. ``face_index`` is the body's face index.
+    """
+    faces = list(built.faces)
+    return _mesh_body(body, faces, np.arange(body.n_faces, dtype=np.int64), built.shape, tolerance,
+                      angular_tolerance, max_triangles, faces)
+
+
+def mesh_faces_in_order(shape: TopoDS_Shape, faces: Sequence[TopoDS_Face], tolerance: float,
+                        angular_tolerance: float, max_triangles: int = MAX_TRIANGLES) -> MeshData:
+    """:func:`service.occ.meshing.mesh_shape` with ``face_index`` the position of each face in ``faces``."""
+    mesh = mesh_shape(shape, tolerance, angular_tolerance, max_triangles)
+    order = iter_faces(shape)
+    position = TopTools_IndexedMapOfShape()
+    for face in faces:
+        position.Add(face)
+    mapping = np.array([position.FindIndex(face) - 1 for face in order], dtype=np.int64)
+    if mesh.face_index is None or np.any(mapping < 0):
+        raise BridgeError("the shape's faces are not the body's", "body")
+    return replace(mesh, face_index=mapping[mesh.face_index])
+
+
+def _mesh_body(body: BRepBody, occ_faces: Sequence[TopoDS_Face], source_faces: IntArray, shape: TopoDS_Shape,
+               tolerance: float, angular_tolerance: float, max_triangles: int,
+               order: Sequence[TopoDS_Face] | None = None) -> KernelMeshing:
+    """The kernel's mesh of ``body``, ``occ_faces[i]`` the OpenCascade face of body face ``i`` (for BRepMesh),
+    ``source_faces[i]`` the face index reported for it; ``order``: the face order of a whole-part fallback."""
     try:
         body_mesh = tessellate_body(body, tolerance, angular_tolerance)
     except ParameterError as exc:
         raise BridgeError(str(getattr(exc, "message", exc)), getattr(exc, "field", None) or "tolerance") from None
     except GeometryError as exc:
-        return _whole_part(shape, tolerance, angular_tolerance, max_triangles, f"the kernel's tessellator: {exc}")
-    source_faces = np.asarray(conversion.source_faces, dtype=np.int64)
+        return _whole_part(shape, tolerance, angular_tolerance, max_triangles, f"the kernel's tessellator: {exc}",
+                           order)
     fallback: list[int] = []
     reasons: list[str] = []
-    if body_mesh.failures:
-        occ_faces = iter_faces(shape)
-        for failure in body_mesh.failures:
-            source = int(source_faces[failure.face])
-            try:
-                points, triangles, deviation = fill_face(
-                    occ_faces[source], body.faces[failure.face], failure, body_mesh, tolerance, angular_tolerance)
-            except (GeometryError, BridgeError, Standard_Failure, RuntimeError, ValueError) as exc:
-                return _whole_part(shape, tolerance, angular_tolerance, max_triangles,
-                                   f"face {source} could not be filled from BRepMesh ({exc}) after the kernel "
-                                   f"refused it ({failure.reason})")
-            body_mesh = body_mesh.with_face(failure.face, points, triangles, deviation)
-            fallback.append(source)
-            reasons.append(f"face {source}: {failure.reason}")
+    for failure in body_mesh.failures:
+        source = int(source_faces[failure.face])
+        try:
+            points, triangles, deviation = fill_face(
+                occ_faces[failure.face], body.faces[failure.face], failure, body_mesh, tolerance, angular_tolerance)
+        except (GeometryError, BridgeError, Standard_Failure, RuntimeError, ValueError) as exc:
+            return _whole_part(shape, tolerance, angular_tolerance, max_triangles,
+                               f"face {source} could not be filled from BRepMesh ({exc}) after the kernel "
+                               f"refused it ({failure.reason})", order)
+        body_mesh = body_mesh.with_face(failure.face, points, triangles, deviation)
+        fallback.append(source)
+        reasons.append(f"face {source}: {failure.reason}")
     mesh = body_mesh.mesh
     check_triangle_count(int(mesh.triangles.shape[0]), max_triangles)
     data = MeshData(
@@ -149,8 +193,11 @@ def mesh_shape_kernel(
 
 
 def _whole_part(shape: TopoDS_Shape, tolerance: float, angular_tolerance: float, max_triangles: int,
-                why: str) -> KernelMeshing:
-    mesh = mesh_shape(shape, tolerance, angular_tolerance, max_triangles)
+                why: str, order: Sequence[TopoDS_Face] | None = None) -> KernelMeshing:
+    if order is None:
+        mesh = mesh_shape(shape, tolerance, angular_tolerance, max_triangles)
+    else:
+        mesh = mesh_faces_in_order(shape, order, tolerance, angular_tolerance, max_triangles)
     faces = tuple(range(len(iter_faces(shape))))
     return KernelMeshing(mesh, faces, (f"meshed with OpenCascade's BRepMesh: {why}",))
 

@@ -62,9 +62,9 @@ def test_step_to_stl(client, corpus) -> None:
     assert glb.status_code == 200 and glb.headers["content-type"] == "model/gltf-binary"
     scene = trimesh.load(io.BytesIO(glb.content), file_type="glb", force="mesh")
     assert scene.volume == pytest.approx(1000.0, rel=1e-5)
-    # The kernel JSON of an imported B-rep: one NURBS face per face.
+    # The kernel JSON of an imported B-rep: its trimmed kernel body (issue 14; was one untrimmed patch per face).
     geometry = client.get(f"/v1/models/{result['model_id']}/geometry").json()
-    assert len(geometry["parts"][0]["faces"]) == 6
+    assert geometry["parts"][0]["faces"] == [] and len(geometry["parts"][0]["body"]["faces"]) == 6
     mesh_json = client.get(f"/v1/models/{result['model_id']}/mesh?tolerance=0.1").json()
     assert mesh_json["triangle_count"] >= 12
 
@@ -195,3 +195,41 @@ def test_file_part_over_the_upload_limit_inside_the_framing_allowance(tmp_path) 
         assert response.status_code == 413
         assert error_of(response)["field"] == "body"
         assert not list(limited.app.state.services.settings.tmp_dir.glob("upload-*"))
+
+
+def test_step_to_kernel_json_to_step_through_the_api(client, corpus, tmp_path) -> None:
+    """An uploaded STEP file's kernel JSON is a trimmed body; posted back as a document it exports the same solid."""
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+
+    from service.occ.bridge import count
+
+    name = "cax-if_io1-cm-214.stp"
+    done = wait_for(client, upload(client, (corpus / name).read_bytes(), name, target="brep").json()["job"]["id"])
+    assert done["status"] == "succeeded", done
+    source = done["result"]["report"]["import"]
+    geometry = client.get(f"/v1/models/{done['result']['model_id']}/geometry").json()
+    assert geometry["parts"][0]["body"]["type"] == "brep_body"
+    created = client.post("/v1/models", json={"geometry": geometry, "name": "back"})
+    assert created.status_code == 201, created.text
+    model = created.json()
+    assert model["kind"] == "body"
+    step = client.get(f"/v1/models/{model['id']}/export/step")
+    assert step.status_code == 200, step.text
+    path = tmp_path / "back.step"
+    path.write_bytes(step.content)
+    reader = STEPControl_Reader()
+    assert str(reader.ReadFile(str(path))).endswith("RetDone")
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    assert BRepCheck_Analyzer(shape).IsValid()
+    assert count(shape, TopAbs_FACE) == source["faces"] and count(shape, TopAbs_EDGE) == source["edges"]
+    volume, area = GProp_GProps(), GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, volume, 1e-10, False)
+    BRepGProp.SurfaceProperties_s(shape, area, 1e-10, False)
+    # measured 1.6e-10 and 1.2e-10 relative here (NurbsConvert fits analytic faces' p-curves: tests/test_body_parts.py)
+    assert volume.Mass() == pytest.approx(source["volume"], rel=1e-9)
+    assert area.Mass() == pytest.approx(source["area"], rel=1e-9)

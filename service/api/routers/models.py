@@ -149,7 +149,8 @@ def get_model(model_id: ModelId, services: ServicesDep) -> JSON:
         200: {
             "content": {"application/json": {"schema": {"$ref": "#/components/schemas/DocumentSchema"}}},
             "description": "The model as its document JSON (nodes and parts, version 1); an imported B-rep part "
-            "becomes one NURBS face per face.",
+            "becomes a kernel body (trimmed NURBS faces sharing edges), or untrimmed NURBS patches with a warning "
+            "when one of its faces cannot be converted.",
         },
         **error_responses(502, 503, 504),
     },

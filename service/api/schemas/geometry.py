@@ -10,7 +10,7 @@ from __future__ import annotations
 from math import sqrt
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, WithJsonSchema
 
 from .common import Float, Point, Response, Schema
 
@@ -153,6 +153,12 @@ class PartSchema(Schema):
     faces: list[SurfaceSchema] = Field(default_factory=list)
     curves: list[CurveSchema] = Field(default_factory=list)
     mesh: MeshInSchema | None = None
+    body: Annotated[dict[str, Any], WithJsonSchema({"$ref": "#/components/schemas/BRepBody"})] | None = Field(
+        default=None,
+        description="A kernel B-rep body: trimmed NURBS faces sharing edges, shells and solids (the wire format "
+        "of geometry.brep, BRepBody); validated in full when the document is read. face_colors are then per "
+        "body face.",
+    )
 
 
 class DocumentSchema(Schema):

@@ -108,8 +108,9 @@ class ModelResponse(Response):
 
     id: str = Field(description="sha256 of the model's content: the same geometry always gets the same id.")
     name: str
-    kind: Literal["geometry", "brep", "mesh"] = Field(
-        description="Kernel NURBS geometry, an imported B-rep or an imported mesh."
+    kind: Literal["geometry", "brep", "body", "mesh", "mixed"] = Field(
+        description="Kernel NURBS geometry, an imported B-rep, a kernel B-rep body (trimmed faces), an imported "
+        "mesh, or kernel and mesh parts mixed."
     )
     faces: int
     curves: int
