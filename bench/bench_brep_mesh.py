@@ -8,7 +8,13 @@ For every file of the shared corpus and the 1,206-face plate, at 1e-2 and 1e-3 m
 - BRepMesh: ``BRepMesh_IncrementalMesh(shape, d, False, angular, True)`` (parallel) with the deflection ``d``
   searched until its measured deviation matches ours (at most ours and at least 90 % of it): its triangles
   are measured the same way, by projection onto the same exact surfaces (the kernel's, which round-trip
-  OpenCascade's to 1e-9) with the same compiled projection at the same seven samples per triangle.
+  OpenCascade's to 1e-9) with the same compiled projection at the same seven samples per triangle; every
+  sample the kernel's projection puts above half the target is measured again by OpenCascade's own
+  ``GeomAPI_ProjectPointOnSurf`` on the face's surface within its UV bounds (a global search, no guess: a
+  Newton projection started from a guess across a seam or near a pole can stop at a far local minimum,
+  which made BRepMesh look 0.05-0.3 mm off where it was 0.003-0.005), and the smaller distance is kept;
+- an independent check of ours: ``GeomAPI_ProjectPointOnSurf`` at the seven samples of up to
+  ``CHECK_TRIANGLES`` random triangles per case (column "ours dev occ"), which must not exceed ours.
 
 Prints per case: triangles and time of both, the ratios (goals: triangles <= 0.8x, time <= 1.0x) and the
 deflection BRepMesh needed. ``python -m bench.bench_brep_mesh [--quick] [name ...]`` (quick: 1e-2 only;
@@ -28,6 +34,8 @@ ANGULAR = 0.5
 TOLERANCES = (1e-2, 1e-3)
 GOAL_TRIANGLES = 0.8
 GOAL_TIME = 1.0
+#: Triangles of our mesh per case whose samples OpenCascade's projector measures again.
+CHECK_TRIANGLES = 300
 
 
 def _corpus() -> Path:
@@ -96,6 +104,48 @@ def _watertight(triangles: np.ndarray) -> bool:
     directed = np.concatenate((triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]))
     _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
     return bool(triangles.size and np.all(counts == 2) and np.unique(directed, axis=0).shape[0] == directed.shape[0])
+
+
+def _occ_distances(face, points: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Distances of ``points`` ((n, 3)) from the face's surface by OpenCascade: ``GeomAPI_ProjectPointOnSurf``
+    (Extrema over the whole surface: every local minimum is found, so seams and poles cannot mislead it), and
+    where it finds no perpendicular foot (a point beyond a B-spline's edge), ``ShapeAnalysis_Surface``'s
+    projection with boundaries (its ``Gap``)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+    from OCP.ShapeAnalysis import ShapeAnalysis_Surface
+
+    surface = BRep_Tool.Surface_s(face)  # located: a copy in the shape's frame
+    analysis = None
+    out = np.empty(points.shape[0])
+    for i, (x, y, z) in enumerate(points.tolist()):
+        point = gp_Pnt(x, y, z)
+        projection = GeomAPI_ProjectPointOnSurf(point, surface)
+        if projection.NbPoints() > 0:
+            out[i] = projection.LowerDistance()
+            continue
+        analysis = analysis or ShapeAnalysis_Surface(surface)
+        analysis.ValueOfUV(point, 1e-9)
+        out[i] = analysis.Gap()
+    return out
+
+
+def _ours_checked(shape, mesh, source_faces: np.ndarray, rng: np.random.Generator) -> float:  # type: ignore[no-untyped-def]
+    """Largest deviation of up to :data:`CHECK_TRIANGLES` random triangles of our mesh by OpenCascade's projector."""
+    from geometry.tessellate import SAMPLES
+
+    m = mesh.mesh
+    if m.triangles.shape[0] == 0:
+        return 0.0
+    chosen = rng.choice(m.triangles.shape[0], size=min(CHECK_TRIANGLES, m.triangles.shape[0]), replace=False)
+    faces = _faces(shape)
+    worst = 0.0
+    for f in np.unique(m.face_index[chosen]):
+        rows = chosen[m.face_index[chosen] == f]
+        samples = np.einsum("sk,mkd->msd", SAMPLES, m.vertices[m.triangles[rows]]).reshape(-1, 3)
+        worst = max(worst, float(_occ_distances(faces[int(source_faces[f])], samples).max()))
+    return worst
 
 
 def _occ_mesh(shape, deflection: float) -> float:  # type: ignore[no-untyped-def]
@@ -168,6 +218,10 @@ def _occ_deviation(  # type: ignore[no-untyped-def]
             for column in tree.query(samples, k=3)[1].T:
                 _, other = closest_points(surface, samples, ours_uv[column])
                 best = np.minimum(best, other)
+            # and OpenCascade's own global projection of the samples still above half the target
+            high = np.flatnonzero(best > 0.5 * target)
+            if high.size:
+                best[high] = np.minimum(best[high], _occ_distances(face, samples[high]))
             deviation[suspect] = best.reshape(suspect.size, -1).max(axis=1)
         worst = max(worst, float(deviation.max()))
     return total, worst
@@ -242,6 +296,7 @@ def main() -> None:
             big = len(body.faces) > 500
             mesh, seconds = _ours(body, tol, 1 if big else 3)
             ours_dev = mesh.mesh.max_deviation
+            ours_occ = _ours_checked(shape, mesh, converted.source_faces, np.random.default_rng(0))
             tight = all(_watertight(mesh.solid_triangles(s)) for s in range(len(body.solids)))
             p = mesh.mesh.vertices[mesh.mesh.triangles]
             volume = float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0)
@@ -254,18 +309,19 @@ def main() -> None:
             misses["triangles"] += tri_ratio > GOAL_TRIANGLES
             misses["time"] += time_ratio > GOAL_TIME
             misses["watertight"] += not tight
-            misses["deviation"] += ours_dev > tol or bool(mesh.failures)
+            misses["deviation"] += ours_dev > tol or bool(mesh.failures) or ours_occ > tol
             misses["volume"] += not volume_ok
             rows.append((
-                name[:34], f"{tol:g}", str(mesh.mesh.n_triangles), f"{ours_dev:.3g}", f"{seconds:.3f}",
+                name[:34], f"{tol:g}", str(mesh.mesh.n_triangles), f"{ours_dev:.3g}", f"{ours_occ:.3g}",
+                f"{seconds:.3f}",
                 f"{deflection:.3g}", str(occ_tris) + ("" if matched else "+"), f"{occ_dev:.3g}", f"{occ_seconds:.3f}",
                 f"{tri_ratio:.2f}", f"{time_ratio:.2f}", "yes" if tight else "NO", "yes" if volume_ok else "NO",
                 f"{convert_seconds:.2f}",
             ))
             print("  ".join(rows[-1]), flush=True)
     print()
-    table(rows, ("case", "tol", "ours tris", "ours dev", "ours s", "occ defl", "occ tris", "occ dev", "occ s",
-                 "tris x", "time x", "watertight", "volume", "convert s"))
+    table(rows, ("case", "tol", "ours tris", "ours dev", "ours dev occ", "ours s", "occ defl", "occ tris", "occ dev",
+                 "occ s", "tris x", "time x", "watertight", "volume", "convert s"))
     print("\n+: BRepMesh still above our measured deviation at that deflection (its count is a lower bound)")
     print(f"goals: triangles <= {GOAL_TRIANGLES}x BRepMesh at equal measured deviation, time <= {GOAL_TIME}x "
           "BRepMesh (parallel), every solid watertight, deviation <= tolerance, volume within tol * area")
