@@ -294,7 +294,13 @@ def main() -> None:
             if quick and tol < 1e-2:
                 continue
             big = len(body.faces) > 500
-            mesh, seconds = _ours(body, tol, 1 if big else 3)
+            try:
+                mesh, seconds = _ours(body, tol, 1 if big else 3)
+            except ValueError as exc:  # the kernel refuses the body (the service falls back to BRepMesh)
+                misses["deviation"] += 1
+                rows.append((name[:34], f"{tol:g}", f"refused: {exc}"[:60], *([""] * 13)))
+                print("  ".join(rows[-1]), flush=True)
+                continue
             ours_dev = mesh.mesh.max_deviation
             ours_occ = _ours_checked(shape, mesh, converted.source_faces, np.random.default_rng(0))
             tight = all(_watertight(mesh.solid_triangles(s)) for s in range(len(body.solids)))

@@ -68,6 +68,11 @@ _PLAN_FRACTION = 0.9
 _CURVE_FRACTIONS = np.array([0.25, 0.5, 0.75])
 #: Rounds of edge splitting and of point insertion before a face is given up.
 _MAX_EDGE_ROUNDS = 40
+#: Most polyline points of one edge. A real edge needs a few thousand at the finest tolerance accepted (a
+#: circle of 1 m radius at 1e-3 mm: some 2,200); an edge whose p-curve's image stays farther from the edge
+#: than the tolerance never converges, and doubling it up to MAX_TESSELLATION_TRIANGLES points took minutes
+#: (dm1-id-214 at 1e-3 mm) before the same refusal.
+_MAX_EDGE_POINTS = 100_000
 _MAX_FACE_ROUNDS = 12
 #: Samples of the surface's curvature per knot span in each direction (and in all, per direction).
 _WARP_SAMPLES_PER_SPAN = 8
@@ -513,7 +518,7 @@ def _discretize_edge(edge: _Edge, surfaces: Sequence[BSplineSurface], tol: float
         if not bad.any():
             break
         t = np.sort(np.concatenate((t, 0.5 * (lo[bad] + hi[bad]))))
-        if t.size > MAX_TESSELLATION_TRIANGLES:
+        if t.size > min(_MAX_EDGE_POINTS, MAX_TESSELLATION_TRIANGLES):
             raise ParameterError(f"tolerance={tol!r} needs more edge segments than the limit", "tolerance")
     return t
 

@@ -195,3 +195,13 @@ def test_brep_part_round_trip_bytes_mesh_the_same(tmp_path):
     b = export_model(brep, "stl", ExportOptions(tolerance=TOL)).report
     assert a["mesher"] == b["mesher"] == "knotwork" and a["triangles"] == b["triangles"]
     assert a["volume"] == pytest.approx(b["volume"], rel=1e-12)
+
+
+@pytest.mark.skipif(not CORPUS.is_dir(), reason=f"the shared corpus {CORPUS} is not present")
+def test_a_body_the_kernel_refuses_falls_back_to_brepmesh_not_to_an_error():
+    """dm1-id-214 at 1e-3 mm: an edge needs more segments than the kernel allows; the part is BRepMesh's, watertight."""
+    shape = read_step(CORPUS / "cax-if_dm1-id-214.stp")
+    result = mesh_shape_kernel(shape, 1e-3, 0.5)
+    assert result.mesh.mesher == "occ" and "edge segments" in result.warnings[0]
+    assert result.fallback_faces == tuple(range(len(iter_faces(shape))))
+    assert result.mesh.triangles.shape[0] > 0

@@ -45,7 +45,7 @@ from OCP.TopoDS import TopoDS, TopoDS_Face, TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 
 from geometry.brep import BRepBody, TrimmedFace
-from geometry.errors import GeometryError, ParameterError
+from geometry.errors import GeometryError
 from geometry.tessellate_brep import BodyMesh, FaceFailure, closest_points, tessellate_body, triangle_deviations
 from service.budget import MAX_TRIANGLES, check_triangle_count
 from service.mesh import MeshData
@@ -155,9 +155,9 @@ def _mesh_body(body: BRepBody, occ_faces: Sequence[TopoDS_Face], source_faces: I
     ``source_faces[i]`` the face index reported for it; ``order``: the face order of a whole-part fallback."""
     try:
         body_mesh = tessellate_body(body, tolerance, angular_tolerance)
-    except ParameterError as exc:
-        raise BridgeError(str(getattr(exc, "message", exc)), getattr(exc, "field", None) or "tolerance") from None
     except GeometryError as exc:
+        # also a ParameterError: the options were checked at the door, so this is the kernel's own limit (an
+        # edge needing more segments than it allows, seen on dm1-id-214 at 1e-3 mm), which BRepMesh may not have
         return _whole_part(shape, tolerance, angular_tolerance, max_triangles, f"the kernel's tessellator: {exc}",
                            order)
     fallback: list[int] = []
