@@ -33,7 +33,6 @@ from OCP.TopAbs import TopAbs_FACE, TopAbs_IN
 from OCP.TopoDS import TopoDS_Shape
 from shared_corpus import CORPUS  # noqa: E402
 
-from geometry.surface import BSplineSurface
 from service.exchange import ExportOptions, export_model, format_from_filename, import_model
 from service.exchange.kernel_json import model_to_json
 from service.occ import bridge
@@ -128,7 +127,8 @@ def _check_mesh_file(fmt: str, data: bytes, report: dict, exact_volume: float | 
         assert len(list(etree.fromstring(data).iter("triangle"))) == report["triangles"]
     else:
         assert data.startswith(b"#VRML V2.0") and b"IndexedFaceSet" in data
-    assert report["mesher"] == "occ"  # imported B-reps are trimmed: BRepMesh
+    assert report["mesher"] == "knotwork"  # the kernel meshes imported B-reps by default (issue 14)
+    assert report["fallback_faces"] == []  # every corpus face meshed by the kernel
     assert report["watertight"] is True
     assert report["deviation"] <= report["tolerance"] * (1 + 1e-9) + 1e-6
     if exact_volume is not None:
@@ -161,8 +161,12 @@ def face_samples(face, count: int = 7) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", FILES)
-def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
-    # An assembly is a document of parts: each part's B-rep faces become that part's NURBS faces.
+def test_converts_to_one_trimmed_nurbs_face_per_brep_face(imported, name):
+    """The JSON of an imported part is its trimmed body (issue 14; it was one untrimmed patch per face): one
+    body face per B-rep face, in ``TopExp`` order, on a surface the face's own points lie on. An assembly is a
+    document of parts: every part of every file is checked."""
+    from geometry.brep import BRepBody
+
     model = imported[name].model
     document = model_to_json(model)
     report = imported[name].report
@@ -173,11 +177,15 @@ def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
     for part, part_report in zip(model.parts, report["parts"], strict=True):
         assert part_report["id"] == part.id
         faces = bridge.iter_faces(bridge.brep_from_bytes(part.brep))
-        assert len(by_id[part.id]["faces"]) == len(faces) == part_report["faces"]
+        if not faces:  # a wireframe part: its edges are curves
+            continue
+        record = by_id[part.id]
+        assert record["faces"] == []
+        body = BRepBody.from_dict(record["body"])
+        assert body.n_faces == len(faces) == part_report["faces"]
         total += len(faces)
-        for face, data in zip(faces, by_id[part.id]["faces"]):
-            surface = BSplineSurface.from_dict(data)
-            occ = bridge.surface_to_occ(surface)
+        for face, kernel_face in zip(faces, body.faces):
+            occ = bridge.surface_to_occ(kernel_face.surface.clamp())
             for point in face_samples(face):
                 projection = GeomAPI_ProjectPointOnSurf(gp_Pnt(*point), occ)
                 assert projection.NbPoints() > 0
@@ -189,4 +197,4 @@ def test_converts_to_one_nurbs_face_per_brep_face(imported, name):
 def test_converted_json_reimports(imported):
     result = export_model(imported["cax-if_sg1-c5-214.stp"].model, "json")
     back = import_model(result.data, "json")
-    assert len(back.model.parts[0].faces) == 16
+    assert back.model.parts[0].kind == "body" and back.model.parts[0].body.n_faces == 16

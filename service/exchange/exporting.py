@@ -12,7 +12,7 @@ format's own writer does is in its module; the report around it is made here.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,6 +31,7 @@ from service.occ.bridge import (
     shape_from_part,
 )
 from service.occ.bridge import placed as placed_shape
+from service.occ.kernel_meshing import mesh_body_kernel, mesh_faces_in_order, mesh_shape_kernel
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
 from service.occ.sandbox import SandboxError, isolated
@@ -49,10 +50,10 @@ if TYPE_CHECKING:
 def in_sandbox(model: Model, mesh_format: bool, options: ExportOptions) -> bool:
     """True when exporting ``model`` runs OpenCascade on imported geometry, or BRepMesh: contained in the sandbox.
 
-    An imported B-rep part is always meshed and written by OpenCascade; BRepMesh has no triangle
-    budget of its own (``mesher="occ"`` on kernel faces).
+    An imported B-rep part (or a kernel body, built into OpenCascade topology) is always written by
+    OpenCascade; BRepMesh has no triangle budget of its own (``mesher="occ"`` on kernel faces).
     """
-    if any(part.brep is not None for part in model.parts):
+    if any(part.brep is not None or part.body is not None for part in model.parts):
         return True
     return mesh_format and options.mesher == "occ" and any(part.faces for part in model.parts)
 
@@ -103,7 +104,9 @@ def prepare_for_fork(fmt: str) -> None:
     sphere = primitives.sphere(1.0)
     for order in (0, 1, 2):
         sphere.derivatives(np.array([0.3, 0.0]), np.array([0.4, 0.0]), order)
-    mesh_shape(shape_from_faces([sphere]).shape, 0.5, 0.5)
+    shape = shape_from_faces([sphere]).shape
+    mesh_shape(shape, 0.5, 0.5)
+    mesh_shape_kernel(shape, 0.5, 0.5)  # the default for imported B-reps: the bridge and the trimmed tessellator
     if fmt in ("amf", "wrl"):
         import cadquery  # noqa: F401
         from cadquery.occ_impl.exporters import export  # noqa: F401
@@ -175,12 +178,19 @@ class PartMeshes:
     tolerance : float
         The deviation promised in the document's coordinates (absolute, after ``relative`` scaling);
         NaN when every part is an imported mesh.
+    fallback_faces : dict of str to tuple of int
+        By part id: the faces of an imported B-rep part that ``mesher="knotwork"`` left to BRepMesh
+        (see :mod:`service.occ.kernel_meshing`); parts without any are absent.
+    warnings : tuple of str
+        What the meshers reported (faces that fell back, and why).
     """
 
     meshes: dict[str, MeshData]
     face_counts: dict[str, int]
     source: dict[str, Any]
     tolerance: float
+    fallback_faces: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
 
 def _max_scales(model: Model) -> dict[str, float]:
@@ -217,7 +227,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
     scales = _max_scales(model)
     # Before sewing and integrating: a refusal costs no OpenCascade work.
     check_placed_faces(kernel_faces_placed(model), options.tolerance, options.relative, budget)
-    exact_parts = [part for part in model.parts if part.brep is not None or part.faces]
+    exact_parts = [part for part in model.parts if part.brep is not None or part.body is not None or part.faces]
     if not exact_parts and not any(part.mesh is not None for part in model.parts):
         raise ExchangeError("a mesh format needs faces or a mesh; this model has only curves", "model")
     built = {part.id: shape_from_part(part) for part in exact_parts}
@@ -239,7 +249,7 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
             tolerance *= _diagonal(box)
             if tolerance <= 0:
                 raise ExchangeError("the model has no extent to scale a relative tolerance by", "tolerance")
-        if any(part.brep is not None for part in exact_parts) or options.mesher == "occ":
+        if any(part.brep is not None or part.body is not None for part in exact_parts) or options.mesher == "occ":
             diagonal = _diagonal(box)
             if tolerance < MIN_BREPMESH_RTOL * diagonal:
                 raise ExchangeError(
@@ -248,6 +258,8 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
     counts = _instance_counts(model)
     meshes: dict[str, MeshData] = {}
     face_counts: dict[str, int] = {}
+    fallback_faces: dict[str, tuple[int, ...]] = {}
+    warnings: list[str] = []
     used = 0
     for part in model.parts:
         if part.mesh is not None:
@@ -257,7 +269,23 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
         elif part.id in built and built[part.id].faces:
             part_tolerance = tolerance / scales[part.id]
             remaining = max(0, budget - used) // counts[part.id]
-            if part.brep is not None or options.mesher == "occ":
+            if part.body is not None and options.mesher == "knotwork":
+                kernel = mesh_body_kernel(part.body, built[part.id], part_tolerance, options.angular_tolerance,
+                                          remaining)
+            elif part.brep is not None and options.mesher == "knotwork":
+                kernel = mesh_shape_kernel(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
+            else:
+                kernel = None
+            if kernel is not None:
+                mesh = kernel.mesh
+                if kernel.fallback_faces:
+                    fallback_faces[part.id] = kernel.fallback_faces
+                prefix = "" if model.is_single else f"part {part.id}: "
+                warnings.extend(prefix + warning for warning in kernel.warnings)
+            elif part.body is not None:
+                mesh = mesh_faces_in_order(built[part.id].shape, built[part.id].faces, part_tolerance,
+                                           options.angular_tolerance, remaining)
+            elif part.brep is not None or options.mesher == "occ":
                 # In parallel only in a sandbox child: a process forked later would inherit OCCT's pool without threads.
                 mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining,
                                   in_sandbox_child())
@@ -279,7 +307,8 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
         used += counts[part.id] * int(mesh.triangles.shape[0])
         check_triangle_count(used, budget)
         meshes[part.id] = mesh
-    return PartMeshes(meshes, face_counts, source, tolerance if built else float("nan"))
+    return PartMeshes(meshes, face_counts, source, tolerance if built else float("nan"), fallback_faces,
+                      tuple(warnings))
 
 
 def place_meshes(model: Model, parts: PartMeshes) -> MeshData:
@@ -301,6 +330,18 @@ def place_meshes(model: Model, parts: PartMeshes) -> MeshData:
         offset += parts.face_counts.get(instance.part.id, 0)
     tolerance = None if not np.isfinite(parts.tolerance) else parts.tolerance
     return concatenated(placed_meshes, tolerance)
+
+
+def placed_fallback_faces(model: Model, parts: PartMeshes) -> list[int]:
+    """The placed faces (numbered as :func:`place_meshes` numbers them) that BRepMesh meshed for the kernel."""
+    if model.is_single:
+        return list(parts.fallback_faces.get(model.parts[0].id, ()))
+    faces: list[int] = []
+    offset = 0
+    for instance in model.instances():
+        faces.extend(offset + f for f in parts.fallback_faces.get(instance.part.id, ()))
+        offset += parts.face_counts.get(instance.part.id, 0)
+    return faces
 
 
 def make_mesh(
@@ -325,17 +366,18 @@ def _export_mesh(
     assert handler.write is not None
     written = handler.write(MeshScene(model, parts.meshes, mesh), options)
     shift = written.rounding
-    warnings = list(written.warnings)
+    warnings = [*parts.warnings, *written.warnings]
     report = mesh_summary(mesh)
     report.update(source)
     if mesh.deviation is not None:
         report["deviation"] = None if not np.isfinite(shift) else mesh.deviation + shift
     if shift and np.isfinite(shift):
         warnings.append(f"the format rounds coordinates (by up to {shift:.3g} mm), included in the deviation")
-    if "occ" in mesh.mesher.split("+") and any(part.brep is not None for part in model.parts):
-        warnings.append("imported B-rep faces are trimmed: meshed with OpenCascade's BRepMesh")
+    if options.mesher == "occ" and any(part.brep is not None for part in model.parts):
+        warnings.append("imported B-rep faces meshed with OpenCascade's BRepMesh (mesher=occ)")
     report.update(angular_tolerance=options.angular_tolerance if mesh.mesher != "imported" else None,
-                  unit="mm", curves=curve_count(model), warnings=warnings, **tree_counts(model))
+                  unit="mm", curves=curve_count(model), warnings=warnings, **tree_counts(model),
+                  fallback_faces=placed_fallback_faces(model, parts) if parts.source else None)
     if written.companions:
         report[registry.COMPANIONS] = dict(written.companions)
     return written.data, report

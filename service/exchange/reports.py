@@ -19,7 +19,8 @@ from service.occ.properties import bounding_box, faces_in_solids, shape_report, 
 REPORT_KEYS = (
     "format", "name", "valid", "watertight", "volume", "area", "bbox", "centroid", "faces", "solids", "shells",
     "edges", "curves", "triangles", "vertices", "tolerance", "deviation", "mesher", "angular_tolerance", "unit",
-    "schema", "iges_mode", "exact_volume", "exact_area", "bytes", "warnings", "nodes", "instances", "parts",
+    "schema", "iges_mode", "exact_volume", "exact_area", "fallback_faces", "bytes", "warnings", "nodes",
+    "instances", "parts",
 )
 
 
@@ -63,6 +64,8 @@ def part_report(part: Part, built: BuiltShape) -> dict[str, Any]:
     closed part); a part mixing solids with open faces, and imported B-reps (trimmed faces),
     are integrated by OpenCascade.
     """
+    if part.body is not None:
+        return shape_report(built.shape, body_properties(part.body))
     if part.brep is not None:
         remembered = _remembered_brep_report(part.brep)
         return remembered if remembered is not None else shape_report(built.shape)
@@ -83,6 +86,25 @@ def part_report(part: Part, built: BuiltShape) -> dict[str, Any]:
     else:
         volume = volume_properties(built.shape)
     return shape_report(built.shape, (volume, surface))
+
+
+def body_properties(body: Any) -> tuple[tuple[float, list[float]] | None, tuple[float, list[float]]]:
+    """``(volume, area)`` of a kernel body as :func:`shape_report` takes them, by the kernel's quadrature.
+
+    :meth:`geometry.brep.BRepBody.mass_properties` integrates over the trimmed faces (converged to
+    ``TRIMMED_QUADRATURE_RTOL``); the volume is that of the body's solids (None when it has none), the
+    centroid the volume's, or the area's (from the faces' area moments) when there is no solid.
+    """
+    properties = body.mass_properties()
+    if len(body.solids):
+        volume = (float(properties.volume), np.asarray(properties.centroid, dtype=float).tolist())
+        return volume, (float(properties.area), volume[1])
+    from geometry.brep_properties import integrate_faces
+
+    values = integrate_faces(body.faces)[0]
+    area = float(values[:, 0].sum())
+    centroid = (values[:, 2:5].sum(axis=0) / area).tolist() if area > 0 else [0.0, 0.0, 0.0]
+    return None, (area, centroid)
 
 
 def model_report(model: Model, built: BuiltShape, parts: Mapping[str, BuiltShape] | None = None) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from math import sqrt
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AfterValidator, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, ConfigDict, Field, WithJsonSchema, model_validator
 
 from geometry.tolerances import MAX_COORDINATE, MAX_WEIGHT, MIN_WEIGHT
 
@@ -272,6 +272,12 @@ class PartSchema(Schema):
     faces: list[SurfaceSchema] = Field(default_factory=list)
     curves: list[CurveSchema] = Field(default_factory=list)
     mesh: MeshInSchema | None = None
+    body: Annotated[dict[str, Any], WithJsonSchema({"$ref": "#/components/schemas/BRepBody"})] | None = Field(
+        default=None,
+        description="A kernel B-rep body: trimmed NURBS faces sharing edges, shells and solids (the wire format "
+        "of geometry.brep, BRepBody); validated in full when the document is read. face_colors are then per "
+        "body face.",
+    )
 
 
 class DocumentSchema(Schema):

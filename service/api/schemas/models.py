@@ -150,9 +150,9 @@ class ModelResponse(Response):
 
     id: str = Field(description="sha256 of the model's content: the same geometry always gets the same id.")
     name: str
-    kind: Literal["geometry", "brep", "mesh", "mixed"] = Field(
-        description="What the parts hold: kernel NURBS geometry, an imported B-rep among them, imported meshes "
-        "only, or kernel and mesh parts."
+    kind: Literal["geometry", "brep", "body", "mesh", "mixed"] = Field(
+        description="Kernel NURBS geometry, an imported B-rep, a kernel B-rep body (trimmed faces), an imported "
+        "mesh, or kernel and mesh parts mixed."
     )
     faces: int
     curves: int
@@ -191,7 +191,9 @@ class ExportQuery(BaseModel):
     )
     ascii: bool = Field(default=False, description="STL / PLY: text instead of binary.")
     mesher: Mesher = Field(
-        default="knotwork", description="Mesh formats: Knotwork's tessellator or OpenCascade's BRepMesh."
+        default="knotwork",
+        description="Mesh formats: Knotwork's tessellator (imported B-reps too: trimmed faces, watertight, a face "
+        "it cannot mesh filled from BRepMesh and listed in the report's fallback_faces) or OpenCascade's BRepMesh.",
     )
     node: str | None = Field(
         default=None,
