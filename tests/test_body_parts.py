@@ -155,7 +155,9 @@ def test_step_to_json_to_step_is_the_same_part(tmp_path, name):
     document = export_model(import_model(source_path.read_bytes(), format_from_filename(name)).model, "json")
     assert document.report["warnings"] == []
     parts = json.loads(document.data)["parts"]
-    assert all(part.get("body") and part["faces"] == [] for part in parts)  # trimmed bodies, not patches
+    # Trimmed bodies, not patches; an assembly's wireframe parts (as1_pe's) are their edges as curves.
+    assert any(part.get("body") for part in parts)
+    assert all(part["faces"] == [] and (part.get("body") or part["curves"]) for part in parts)
     back = import_model(document.data, "json").model
     step = export_model(back, "step")
     path = tmp_path / "back.step"

@@ -9,6 +9,7 @@ runs in place, under the outer sandbox's limits.
 
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -105,3 +106,31 @@ def test_a_sandbox_inside_a_sandbox_runs_in_place_and_a_crash_fails_the_outer_on
     with pytest.raises(SandboxError, match="the job crashed on this file"):
         isolated(_outer_crash, what="the job")
     assert not in_sandbox()
+
+
+_POOL_SCRIPT = r"""
+import json
+import build123d as bd
+from service.occ.bridge import brep_to_bytes
+from service.occ.sandbox import isolated
+
+def mesh_in_child(brep):
+    from service.exchange import ExportOptions, export_model, import_model
+    model = import_model(brep, "brep").model
+    return export_model(model, "stl", ExportOptions(tolerance=0.01, mesher="occ")).report["triangles"]
+
+part = bd.Box(20, 20, 5) - bd.Cylinder(4, 5)  # a boolean in the parent: OpenCascade's thread pool starts here
+print(json.dumps({"triangles": isolated(mesh_in_child, brep_to_bytes(part.wrapped), time_limit=120)}))
+"""
+
+
+def test_an_export_forked_after_opencascade_s_pool_started_finishes() -> None:
+    """A parallel BRepMesh in a sandbox child whose parent had started OpenCascade's thread pool (a build123d
+    boolean) waited for the pool's threads, which a fork does not copy, until the time limit: exports mesh
+    serially."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", _POOL_SCRIPT], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads(done.stdout.strip().splitlines()[-1])["triangles"] > 0

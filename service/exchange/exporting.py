@@ -35,7 +35,6 @@ from service.occ.kernel_meshing import mesh_body_kernel, mesh_faces_in_order, me
 from service.occ.meshing import mesh_shape
 from service.occ.properties import bounding_box
 from service.occ.sandbox import SandboxError, isolated
-from service.occ.sandbox import in_sandbox as in_sandbox_child
 from service.occ.tolerances import MIN_BREPMESH_RTOL
 
 from . import limits, registry
@@ -286,9 +285,8 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
                 mesh = mesh_faces_in_order(built[part.id].shape, built[part.id].faces, part_tolerance,
                                            options.angular_tolerance, remaining)
             elif part.brep is not None or options.mesher == "occ":
-                # In parallel only in a sandbox child: a process forked later would inherit OCCT's pool without threads.
-                mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining,
-                                  in_sandbox_child())
+                # Serial: see mesh_shape's ``parallel`` (a sandbox child may inherit OpenCascade's pool dead).
+                mesh = mesh_shape(built[part.id].shape, part_tolerance, options.angular_tolerance, remaining)
             else:
                 from geometry.tessellate import tessellate_surfaces
 

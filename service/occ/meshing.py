@@ -64,9 +64,11 @@ def mesh_shape(
         mesh is built, and more than this raises :class:`service.budget.TriangleBudgetExceeded`.
     parallel : bool
         BRepMesh's ``isInParallel``: faces meshed on OpenCascade's thread pool (the same triangles:
-        tests/test_meshing_speed.py). Only where no process will be forked from this one afterwards
-        (a sandbox child, :func:`service.occ.sandbox.in_sandbox`): a child forked after the pool started
-        would inherit a pool without its threads.
+        tests/test_mesh_speed.py). The exports do not use it: a process forked after OpenCascade's pool
+        started (a build123d boolean in the parent is enough) inherits the pool without its threads, and
+        a parallel BRepMesh there waits for them forever; a worker cannot tell whether its parent started
+        the pool (its thread count does not say: numpy's BLAS threads are there too), so meshing stays
+        serial (tests/test_mesh_speed.py keeps the hang from coming back).
 
     Returns
     -------
