@@ -1063,7 +1063,7 @@ paths:
           for byte-reproducible output; the export''s own time by default.'
       responses:
         '200':
-          description: The file, as an attachment.
+          description: The file, as an attachment; an OBJ with colours comes as a ZIP of model.obj and model.mtl (named <model>.obj.zip).
           content:
             model/step:
               schema:
@@ -1106,6 +1106,10 @@ paths:
                 type: string
                 format: binary
             application/json:
+              schema:
+                type: string
+                format: binary
+            application/zip:
               schema:
                 type: string
                 format: binary
@@ -1474,7 +1478,7 @@ paths:
         description: The job's UUID.
       responses:
         '200':
-          description: The converted file.
+          description: The converted file; an OBJ with colours comes as a ZIP of model.obj and model.mtl.
           content:
             model/step:
               schema:
@@ -1517,6 +1521,10 @@ paths:
                 type: string
                 format: binary
             application/json:
+              schema:
+                type: string
+                format: binary
+            application/zip:
               schema:
                 type: string
                 format: binary

@@ -148,11 +148,14 @@ __all__ = [
     "SCHEMAS",
     "UNITS",
     "UNIT_MM",
+    "BUNDLE_EXTENSION",
+    "BUNDLE_MEDIA_TYPE",
     "ExchangeError",
     "ExportOptions",
     "ExportResult",
     "FormatInfo",
     "ImportResult",
+    "bundled",
     "convert",
     "export_model",
     "format_from_filename",
@@ -217,6 +220,40 @@ def export_model(
     companions = report.pop(registry.COMPANIONS, {})
     report = {**reports.empty_report(info.name, model.name), **report, "bytes": len(data)}
     return ExportResult(data, info.name, info.media_type, info.extensions[0], _jsonable(report), companions)
+
+
+#: Media type and extension suffix of an export bundled with its companions (:func:`bundled`).
+BUNDLE_MEDIA_TYPE = "application/zip"
+BUNDLE_EXTENSION = ".zip"
+
+
+def bundled(result: ExportResult, stem: str = "model") -> ExportResult:
+    """The export as one downloadable file: itself when it has no companions, else a ZIP of it and them.
+
+    An OBJ with colours names its materials file in its ``mtllib`` line; a download is one file, so the
+    REST downloads and job results carry ``<stem>.obj`` and ``<stem>.mtl`` (its ``mtllib`` naming the
+    file beside it) in a ZIP (``application/zip``, extension ``.obj.zip``). The CLI writes the two files
+    side by side instead.
+    """
+    if not result.companions:
+        return result
+    import io
+    import zipfile
+
+    from .obj import with_material_library
+
+    data = result.data
+    if "mtl" in result.companions:
+        data = with_material_library(data, f"{stem}.mtl")
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(f"{stem}{result.extension}", data)
+        for extension, companion in sorted(result.companions.items()):
+            archive.writestr(f"{stem}.{extension}", companion)
+    archive_bytes = buffer.getvalue()
+    report = {**result.report, "bytes": len(archive_bytes)}
+    return ExportResult(archive_bytes, result.format, BUNDLE_MEDIA_TYPE, result.extension + BUNDLE_EXTENSION,
+                        report, {})
 
 
 # -- import ---------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from service.exchange import (
     ExportOptions,
     ExportResult,
     ImportResult,
+    bundled,
     export_model,
     import_model,
     mesh_model,
@@ -133,7 +134,11 @@ def export(
 
 
 def _store_export(storage: Storage, key: str, result: ExportResult, normalized: Mapping[str, Any]) -> dict[str, Any]:
-    """Store an export at ``key`` with its sidecar (``key + ".json"``: what :func:`export` answers)."""
+    """Store an export at ``key`` with its sidecar (``key + ".json"``: what :func:`export` answers).
+
+    What is stored is what is downloaded: an export with companions (an OBJ's materials) is stored bundled
+    with them (:func:`service.exchange.bundled`)."""
+    result = bundled(result)
     storage.put_bytes(key, result.data)
     info = {
         "key": key,

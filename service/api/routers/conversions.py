@@ -50,7 +50,7 @@ from service.api.schemas.models import (
     JobList,
     JobResponse,
 )
-from service.exchange import FORMATS, ExchangeError, format_from_filename, normalize_options
+from service.exchange import BUNDLE_MEDIA_TYPE, FORMATS, ExchangeError, format_from_filename, normalize_options
 from service.execution.contract import EXECUTION_ERRORS, Job, JobStatus
 from service.model import sanitize_name
 from service.storage import NotFound
@@ -386,11 +386,11 @@ def get_job(job_id: JobIdPath, runner: RunnerDep) -> JSON:
     responses={
         200: {
             "content": {
-                info.media_type: {"schema": {"type": "string", "format": "binary"}}
-                for info in FORMATS.values()
-                if info.can_export
+                **{info.media_type: {"schema": {"type": "string", "format": "binary"}}
+                   for info in FORMATS.values() if info.can_export},
+                BUNDLE_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}},
             },
-            "description": "The converted file.",
+            "description": "The converted file; an OBJ with colours comes as a ZIP of model.obj and model.mtl.",
         },
         **error_responses(409, 410),
     },

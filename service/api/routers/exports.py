@@ -29,7 +29,7 @@ from service.api.inputs import check_document_budget, check_mesh_size, check_tri
 from service.api.kernel_meshes import export_kernel_mesh, made_here
 from service.api.schemas.common import error_responses
 from service.api.schemas.models import ExportFormat, ExportQuery, MeshQuery
-from service.exchange import FORMATS, ExchangeError, normalize_options
+from service.exchange import BUNDLE_MEDIA_TYPE, FORMATS, ExchangeError, normalize_options
 from service.mesh import mesh_json
 from service.storage import get_json, put_json
 
@@ -43,7 +43,9 @@ router = APIRouter(
 )
 
 _BINARY = {"schema": {"type": "string", "format": "binary"}}
-_EXPORT_CONTENT = {info.media_type: _BINARY for info in FORMATS.values() if info.can_export}
+#: Every export format's media type, and a ZIP for an export bundled with its companions (an OBJ with its .mtl).
+_EXPORT_CONTENT = {**{info.media_type: _BINARY for info in FORMATS.values() if info.can_export},
+                   BUNDLE_MEDIA_TYPE: _BINARY}
 
 
 def _filename(name: str, extension: str) -> str:
@@ -148,7 +150,8 @@ def normalized_options(fmt: str, options: dict[str, Any]) -> dict[str, Any]:
     operation_id="exportModel",
     response_class=Response,
     summary="Download a model as STEP, IGES, BREP, STL, glTF...",
-    responses={200: {"content": _EXPORT_CONTENT, "description": "The file, as an attachment."}},
+    responses={200: {"content": _EXPORT_CONTENT, "description": "The file, as an attachment; an OBJ with "
+                     "colours comes as a ZIP of model.obj and model.mtl (named <model>.obj.zip)."}},
 )
 async def export_model(
     model_id: ModelId,
