@@ -24,6 +24,7 @@ from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS_Compound, TopoDS_Face
 from test_brep_bridge import band_face, periodic_surface
 
+from geometry.brep import BRepBody
 from geometry.surface import BSplineSurface
 from service.exchange import ExportOptions, export_model
 from service.model import Model
@@ -61,14 +62,21 @@ def compound(*faces_or_shapes):
 def test_the_json_and_mesh_exports_of_a_widened_periodic_face_work():
     shape = compound(band_face(periodic_surface(), 4.0, 1e-6))
     model = Model.single("tube", brep=bridge.brep_to_bytes(shape))
-    written = export_model(model, "json")
-    document = json.loads(written.data)
-    [face] = document["parts"][0]["faces"]
+    # The untrimmed conversion (one patch per face, Segment to the face's bounds) is where the error was.
+    [face], _, dropped = bridge.brep_geometry_with_warnings(bridge.brep_to_bytes(shape))
+    assert dropped == []
     kernel = BSplineSurface.from_dict(face)
     u = np.linspace(*kernel.domain_u, 9)
     expected = np.array([periodic_surface().Value(float(x), 0.5).Coord() for x in u])
     np.testing.assert_allclose(kernel.evaluate(u, np.full_like(u, 0.5)), expected, rtol=0, atol=1e-9)
+    # The JSON export carries the trimmed body (issue 14): its one face on the same surface.
+    written = export_model(model, "json")
     assert written.report["warnings"] == []
+    [body_face] = BRepBody.from_dict(json.loads(written.data)["parts"][0]["body"]).faces
+    surface = body_face.surface
+    u = np.linspace(*surface.domain_u, 9)
+    expected = np.array([periodic_surface().Value(float(x), 0.5).Coord() for x in u])
+    np.testing.assert_allclose(surface.evaluate(u, np.full_like(u, 0.5)), expected, rtol=0, atol=1e-9)
     for fmt in ("stl", "glb"):
         mesh = export_model(model, fmt, ExportOptions(tolerance=0.01))
         assert mesh.report["triangles"] > 0
@@ -92,7 +100,9 @@ def test_a_face_that_cannot_be_converted_is_left_out_with_a_warning():
     assert len(part["faces"]) == 6
     # the colours of the faces kept stay theirs: the bad face's red went with it
     assert all(c == [0.0, 0.0, 1.0] for c in part["face_colors"]) and len(part["face_colors"]) == 6
-    [warning] = written.report["warnings"]
-    assert f"face {bad} could not be converted" in warning and "infinite surface" in warning
+    # Two warnings: the part falls back from a trimmed body to untrimmed patches, and the bad face is left out.
+    trims, dropped = written.report["warnings"]
+    assert "untrimmed NURBS patches" in trims and f"face {bad}" in trims
+    assert f"face {bad} could not be converted" in dropped and "infinite surface" in dropped
     areas = sorted(BSplineSurface.from_dict(f).area() for f in part["faces"])
     np.testing.assert_allclose(areas, [2, 2, 3, 3, 6, 6], rtol=1e-12)

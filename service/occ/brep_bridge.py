@@ -64,7 +64,6 @@ from OCP.Geom2d import Geom2d_BezierCurve, Geom2d_BSplineCurve, Geom2d_Line, Geo
 from OCP.Geom2dConvert import Geom2dConvert
 from OCP.GeomConvert import GeomConvert
 from OCP.gp import gp_Pnt, gp_Pnt2d
-from OCP.Standard import Standard_Failure
 from OCP.TColgp import TColgp_Array1OfPnt, TColgp_Array1OfPnt2d, TColgp_Array2OfPnt
 from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal, TColStd_Array2OfReal
 from OCP.TopAbs import (
@@ -110,6 +109,7 @@ from geometry.curve import BSplineCurve
 from geometry.errors import GeometryError
 from geometry.surface import BSplineSurface
 from geometry.tolerances import DOMAIN_RTOL
+from service.occ.failures import OCC_FAILURES
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -126,6 +126,10 @@ SAME_RANGE_RTOL = 1e-12
 
 class ConversionError(ValueError):
     """A face or edge the bridge cannot represent in the kernel (the reason says why)."""
+
+
+#: What converting one edge or face may raise: it fails alone, never the body.
+_FACE_FAILURES: tuple[type[Exception], ...] = (ConversionError, GeometryError, *OCC_FAILURES)
 
 
 @dataclass(frozen=True)
@@ -684,7 +688,7 @@ def body_from_shape(shape: TopoDS_Shape) -> BodyConversion:
         except (ConversionError, GeometryError) as exc:
             failures[index] = str(exc)
             continue
-        except Standard_Failure as exc:
+        except OCC_FAILURES as exc:
             failures[index] = f"OpenCascade: {type(exc).__name__}: {exc}"
             continue
         reader.take(read)
@@ -775,7 +779,7 @@ def _free_edges(reader: _Reader, shape: TopoDS_Shape) -> set[int]:
                 first, last = spline.FirstParameter(), spline.LastParameter()
             kernel = _kernel_curve(_curve_data(_as_bspline_curve(spline, first, last, 3), 3), first, last)
             first, last = _fit_range(kernel, first, last, f"edge {e}")
-        except (ConversionError, GeometryError, Standard_Failure):
+        except _FACE_FAILURES:
             continue
         reader.edge_data[e] = _EdgeData(kernel, first, last, BRep_Tool.Tolerance_s(edge))
         found.add(e)

@@ -48,18 +48,6 @@ from OCP.GeomConvert import GeomConvert
 from OCP.gp import gp_Pnt, gp_Trsf
 from OCP.Precision import Precision
 from OCP.ShapeFix import ShapeFix_Solid
-from OCP.Standard import (
-    Standard_ConstructionError,
-    Standard_DimensionError,
-    Standard_DomainError,
-    Standard_Failure,
-    Standard_NullObject,
-    Standard_NumericError,
-    Standard_OutOfRange,
-    Standard_RangeError,
-    Standard_TypeMismatch,
-)
-from OCP.StdFail import StdFail_NotDone
 from OCP.TColgp import TColgp_Array1OfPnt, TColgp_Array2OfPnt
 from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal, TColStd_Array2OfReal
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_REVERSED, TopAbs_SHELL, TopAbs_SOLID
@@ -70,6 +58,7 @@ from OCP.TopTools import TopTools_IndexedMapOfShape
 from geometry.curve import BSplineCurve
 from geometry.knots import distinct_knots
 
+from .failures import OCC_FAILURES
 from .tolerances import DEGENERATE_TOLERANCE, SEWING_MIN, SEWING_RTOL
 
 if TYPE_CHECKING:
@@ -80,14 +69,6 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 
-#: OpenCascade's failures as OCP raises them. OCP makes each ``Standard_*`` exception a plain Python
-#: ``Exception`` subclass, not a subclass of ``Standard_Failure`` (measured with OCP 7.9.3:
-#: ``Standard_DomainError.__mro__`` is ``(Standard_DomainError, Exception, ...)``), so catching
-#: ``Standard_Failure`` alone lets ``Geom_BSplineSurface::Segment``'s domain error through.
-OCC_FAILURES: tuple[type[Exception], ...] = (
-    Standard_Failure, Standard_DomainError, Standard_ConstructionError, Standard_DimensionError, Standard_RangeError,
-    Standard_OutOfRange, Standard_NullObject, Standard_NumericError, Standard_TypeMismatch, StdFail_NotDone,
-)
 
 
 class BridgeError(ValueError):
@@ -163,7 +144,7 @@ def curve_to_occ(curve: BSplineCurve) -> Geom_BSplineCurve:
         for i, w in enumerate(curve.weights.tolist(), start=1):
             weights.SetValue(i, w)
         return Geom_BSplineCurve(poles, weights, values, multiplicities, curve.degree, False)
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"OpenCascade refused the curve: {exc}", "curve") from None
 
 
@@ -191,7 +172,7 @@ def curve_from_occ(curve: Geom_Curve, first: float | None = None, last: float | 
         knots = knots_from_occ(spline.Knots(), spline.Multiplicities())
         weights = np.array([spline.Weight(i) for i in range(1, n + 1)]) if spline.IsRational() else None
         degree = spline.Degree()
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"OpenCascade could not convert the curve to a B-spline: {exc}", "curve") from None
     if first is not None:
         knots = _align(knots, degree, points.shape[0], first)  # a periodic segment may come back shifted
@@ -247,7 +228,7 @@ def surface_to_occ(surface: BSplineSurface) -> Geom_BSplineSurface:
             weights.SetValue(k // n_v + 1, k % n_v + 1, w)
         return Geom_BSplineSurface(poles, weights, u_values, v_values, u_multiplicities, v_multiplicities,
                                    surface.degree_u, surface.degree_v, False, False)
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"OpenCascade refused the surface: {exc}", "surface") from None
 
 
@@ -481,7 +462,7 @@ def shape_from_part(part: Part) -> BuiltShape:
 
         try:
             shape, faces = shape_and_faces_from_body(part.body)
-        except Standard_Failure as exc:
+        except OCC_FAILURES as exc:
             raise BridgeError(f"OpenCascade could not build the body: {exc}", "body") from None
         return BuiltShape(shape, tuple(faces), count(shape, TopAbs_SOLID), 0)
     if not part.faces and not part.curves:
@@ -698,7 +679,7 @@ def brep_from_bytes(data: bytes) -> TopoDS_Shape:
     shape = TopoDS_Shape()
     try:
         BRepTools.Read_s(shape, io.BytesIO(data), BRep_Builder())
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"not a BREP shape: {exc}", "brep") from None
     if shape.IsNull():
         raise BridgeError("not a BREP shape (nothing was read)", "brep")

@@ -37,7 +37,6 @@ from numpy.typing import NDArray
 from OCP.BRep import BRep_Tool
 from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
 from OCP.BRepMesh import BRepMesh_IncrementalMesh
-from OCP.Standard import Standard_Failure
 from OCP.TopAbs import TopAbs_EDGE
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
@@ -52,6 +51,7 @@ from service.mesh import MeshData
 
 from .brep_bridge import body_from_shape
 from .bridge import BridgeError, BuiltShape, iter_faces
+from .failures import OCC_FAILURES
 from .meshing import mesh_shape
 
 FloatArray = NDArray[np.float64]
@@ -82,6 +82,10 @@ class KernelMeshing:
     mesh: MeshData
     fallback_faces: tuple[int, ...] = ()
     warnings: tuple[str, ...] = ()
+
+#: What filling a refused face from BRepMesh may raise: the part is then meshed by BRepMesh whole.
+_MESHING_FAILURES: tuple[type[Exception], ...] = (GeometryError, BridgeError, *OCC_FAILURES, RuntimeError,
+                                                  ValueError)
 
 
 def mesh_shape_kernel(
@@ -167,7 +171,7 @@ def _mesh_body(body: BRepBody, occ_faces: Sequence[TopoDS_Face], source_faces: I
         try:
             points, triangles, deviation = fill_face(
                 occ_faces[failure.face], body.faces[failure.face], failure, body_mesh, tolerance, angular_tolerance)
-        except (GeometryError, BridgeError, Standard_Failure, RuntimeError, ValueError) as exc:
+        except _MESHING_FAILURES as exc:
             return _whole_part(shape, tolerance, angular_tolerance, max_triangles,
                                f"face {source} could not be filled from BRepMesh ({exc}) after the kernel "
                                f"refused it ({failure.reason})", order)

@@ -24,7 +24,6 @@ from OCP.BRep import BRep_Tool
 from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
 from OCP.BRepMesh import BRepMesh_IncrementalMesh
 from OCP.BRepTools import BRepTools
-from OCP.Standard import Standard_Failure
 from OCP.TopAbs import TopAbs_REVERSED
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS_Shape
@@ -33,6 +32,7 @@ from service.budget import MAX_TRIANGLES, check_triangle_count
 from service.mesh import MeshData, vertex_normals, welded
 
 from .bridge import BridgeError, iter_faces, surface_from_occ
+from .failures import OCC_FAILURES
 
 if TYPE_CHECKING:
     from geometry.surface import BSplineSurface
@@ -81,7 +81,7 @@ def mesh_shape(
         mesher = BRepMesh_IncrementalMesh(nurbs, tolerance, False, angular_tolerance, bool(parallel))
         if not mesher.IsDone():
             raise BridgeError("OpenCascade's BRepMesh failed on the shape", "file")
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise BridgeError(f"OpenCascade's BRepMesh failed: {exc}", "file") from None
     all_vertices: list[FloatArray] = []
     all_normals: list[FloatArray] = []

@@ -16,12 +16,12 @@ from OCP.BRepBndLib import BRepBndLib
 from OCP.BRepCheck import BRepCheck_Analyzer
 from OCP.BRepGProp import BRepGProp
 from OCP.GProp import GProp_GProps
-from OCP.Standard import Standard_Failure
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS_Shape
 
 from .bridge import count
+from .failures import OCC_FAILURES
 from .tolerances import PROPERTIES_EPS
 
 
@@ -29,7 +29,7 @@ def is_valid(shape: TopoDS_Shape) -> bool:
     """``BRepCheck_Analyzer(shape).IsValid()`` (False when the analyzer itself fails)."""
     try:
         return bool(BRepCheck_Analyzer(shape).IsValid())
-    except Standard_Failure:
+    except OCC_FAILURES:
         return False
 
 
@@ -98,7 +98,7 @@ def shape_report(shape: TopoDS_Shape, properties: tuple[Mass, Mass] | None = Non
     """
     try:
         volume, area = (volume_properties(shape), surface_properties(shape)) if properties is None else properties
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise ValueError(f"OpenCascade could not integrate the shape: {exc}") from None
     centroid = volume[1] if volume is not None else (area[1] if area is not None else None)
     return {

@@ -155,7 +155,6 @@ from OCP.IGESCAFControl import IGESCAFControl_Reader, IGESCAFControl_Writer
 from OCP.IGESData import IGESData_IGESWriter
 from OCP.IGESSelect import IGESSelect_WorkLibrary
 from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
-from OCP.Standard import Standard_Failure
 from OCP.StepAP214 import StepAP214
 from OCP.StepBasic import StepBasic_Product
 from OCP.STEPCAFControl import STEPCAFControl_Reader, STEPCAFControl_Writer
@@ -174,6 +173,7 @@ from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 from OCP.XCAFDoc import XCAFDoc_ColorTool, XCAFDoc_ColorType, XCAFDoc_DocumentTool, XCAFDoc_ShapeTool
 
+from service.occ.failures import OCC_FAILURES
 from service.occ.statics import configured
 from service.occ.text import BACKSLASH_STAND_IN, ascii_strings, exact_reals
 
@@ -614,7 +614,7 @@ def _transfer(reader: Any, what: str) -> TDocStd_Document:
     document = new_document()
     try:
         ok = reader.Transfer(document)
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise XcafError(f"OpenCascade could not translate the {what} file: {exc}") from None
     if not ok:
         raise XcafError(f"OpenCascade could not translate the {what} file")
@@ -627,7 +627,7 @@ def _read_step(data: bytes) -> tuple[TDocStd_Document, str | None, str | None]:
     reader = _reader(STEPCAFControl_Reader)
     try:
         status = reader.ReadStream("file.step", io.BytesIO(data))
-    except Standard_Failure as exc:
+    except OCC_FAILURES as exc:
         raise XcafError(f"not a readable STEP file: {exc}") from None
     if status != IFSelect_ReturnStatus.IFSelect_RetDone:
         raise XcafError("not a readable STEP file: the STEP parser stopped on a syntax error (truncated or "
@@ -654,7 +654,7 @@ def _read_iges(data: bytes) -> tuple[TDocStd_Document, str | None]:
             handle.write(data)
         try:
             status = reader.ReadFile(path)
-        except Standard_Failure as exc:
+        except OCC_FAILURES as exc:
             raise XcafError(f"not a readable IGES file: {exc}") from None
     if status != IFSelect_ReturnStatus.IFSelect_RetDone:
         raise XcafError("not a readable IGES file (truncated or malformed)")
@@ -1230,7 +1230,7 @@ def _write_step(document: TDocStd_Document, title: str, schema: str, unit: str, 
         writer.SetLayerMode(True)
         try:
             ok = writer.Transfer(document, STEPControl_AsIs)
-        except Standard_Failure as exc:
+        except OCC_FAILURES as exc:
             raise XcafError(f"OpenCascade could not translate the document to STEP: {exc}", "document") from None
         if not ok:
             raise XcafError("OpenCascade could not translate the document to STEP", "document")
@@ -1301,7 +1301,7 @@ def _write_iges(document: TDocStd_Document, title: str, mode: str, unit: str, ti
         try:
             ok = writer.Transfer(document)
             writer.ComputeModel()
-        except Standard_Failure as exc:
+        except OCC_FAILURES as exc:
             raise XcafError(f"OpenCascade could not translate the document to IGES: {exc}", "document") from None
         if not ok:
             raise XcafError("OpenCascade could not translate the document to IGES", "document")
