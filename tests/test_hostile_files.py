@@ -331,9 +331,15 @@ def test_3mf_places_one_object_many_times_exactly():
                     '</components></object>',
                     '<item objectid="1"/><item objectid="1" transform="1 0 0 0 1 0 0 0 1 5 0 0"/>'
                     '<item objectid="2"/>')
-    mesh = import_model(package(xml), "3mf").model.parts[0].mesh
-    assert mesh is not None
-    corners = np.asarray(mesh.vertices)[np.asarray(mesh.triangles)]
+    # The 3MF is read as its tree (issue 13): the object is one part, placed by three instances.
+    model = import_model(package(xml), "3mf").model
+    corners = []
+    for instance in model.instances():
+        mesh = instance.part.mesh
+        assert mesh is not None
+        placed = np.asarray(mesh.vertices) @ instance.transform[:3, :3].T + instance.transform[:3, 3]
+        corners.extend(placed[np.asarray(mesh.triangles)])
+    assert len({id(instance.part) for instance in model.instances()}) == 1
     base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=float)
     expected = [base, base + [5, 0, 0], base + [0, 0, 7]]
     assert sorted(map(lambda c: c.round(12).tolist(), corners)) == sorted(e.tolist() for e in expected)

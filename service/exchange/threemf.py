@@ -589,4 +589,4 @@ def write_file(scene: MeshScene, options: ExportOptions) -> Written:
 
 #: The 3MF tree reader (:func:`read_scene`) is not registered yet: tests/test_hostile_files.py's
 #: ``test_3mf_places_one_object_many_times_exactly`` reads a 3MF of several build items as one flat part.
-HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file)}
+HANDLERS = {"3mf": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}
