@@ -5,7 +5,9 @@ its node, and its colours as ``usemtl`` groups of a companion MTL file
 (``mtllib`` on the second line; see :func:`write_file`).
 
 Import accepts polygons (triangulated as fans), ``v/vt/vn`` index forms and
-negative (relative) indices; materials and texture coordinates are ignored.
+negative (relative) indices; materials and texture coordinates are ignored (an uploaded OBJ comes
+without its MTL file). A file of several ``o`` objects (or, without any, several ``g`` groups) is read
+as a tree (:func:`read_scene`): one part per object, named like it, under a root.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from service.mesh import MeshData
 from service.model import Color
 
 from .registry import Handler, Written
-from .scene import MeshScene, triangle_colors
+from .scene import MeshScene, ReadNode, ReadPart, SceneRead, triangle_colors
 
 if TYPE_CHECKING:
     from .formats import ExportOptions
@@ -115,12 +117,43 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     numbers gathered as 8-byte values, so memory stays proportional to the
     file; fans of polygons count against ``MAX_TRIANGLES`` as they are made.
     """
+    vertices, triangles, _, _ = _parse(data)
+    return vertices, triangles
+
+
+def read_scene(data: bytes) -> SceneRead | None:
+    """The objects of OBJ ``data`` as a tree: each ``o`` object (else each ``g`` group) one part and node.
+
+    Parsed and checked as :func:`read` parses it; each part keeps the vertices its triangles use.
+    None when the file has fewer than two objects with faces (it is then read flat, as one part).
+    """
+    vertices, triangles, owner, names = _parse(data)
+    used = np.unique(owner)
+    if used.shape[0] < 2:
+        return None
+    parts: list[ReadPart] = []
+    nodes: list[ReadNode] = [ReadNode(None, np.eye(4), children=tuple(range(1, used.shape[0] + 1)))]
+    for k, index in enumerate(used.tolist()):
+        mine = triangles[owner == index]
+        kept, local = np.unique(mine, return_inverse=True)
+        parts.append(ReadPart(names[index], vertices[kept], local.reshape(-1, 3).astype(np.int64)))
+        nodes.append(ReadNode(names[index], np.eye(4), part=k))
+    return SceneRead(tuple(nodes), tuple(parts))
+
+
+def _parse(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], list[str | None]]:
+    """Vertices, triangles, each triangle's object (an index into the names) and the objects' names."""
     if not data.strip():
         raise ExchangeError("the file is empty", "file")
     if b"\x00" in data[:65536]:
         raise ExchangeError("not an OBJ file: it contains binary data", "file")
     coordinates = array("d")
     corners = array("q")
+    owners = array("q")
+    # Objects ("o") name the parts; groups ("g") only in a file without objects.
+    names: list[str | None] = [None]
+    current = 0
+    has_objects = False
     for number, line in enumerate(_lines(data), start=1):
         if len(line) > MAX_OBJ_LINE_BYTES:
             raise ExchangeError(f"OBJ line {number} is longer than {MAX_OBJ_LINE_BYTES} bytes", "file")
@@ -148,12 +181,22 @@ def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
                 raise ExchangeError(f"the OBJ file holds more than {MAX_TRIANGLES} triangles", "file")
             for k in range(1, len(resolved) - 1):
                 corners.extend((resolved[0], resolved[k], resolved[k + 1]))
+                owners.append(current)
+        elif parts[0] == b"o" or (parts[0] == b"g" and not has_objects):
+            if parts[0] == b"o" and not has_objects:
+                has_objects = True
+                names, current = [None], 0
+                owners = array("q", bytes(len(owners) * 8))  # faces before the first object: the unnamed one
+            name = line.split(maxsplit=1)[1].decode("utf-8", "replace") if len(parts) > 1 else None
+            names.append(name)
+            current = len(names) - 1
     if not corners:
         raise ExchangeError("the OBJ file holds no faces", "file")
     vertices = np.frombuffer(coordinates, dtype=np.float64).reshape(-1, 3).copy()
     if not np.all(np.isfinite(vertices)):
         raise ExchangeError("the OBJ file has non-finite coordinates", "file")
-    return vertices, np.frombuffer(corners, dtype=np.int64).reshape(-1, 3).copy()
+    triangles = np.frombuffer(corners, dtype=np.int64).reshape(-1, 3).copy()
+    return vertices, triangles, np.frombuffer(owners, dtype=np.int64).copy(), names
 
 
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
@@ -176,4 +219,4 @@ def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     return Written(write(mesh, model.name, objects, library), companions={"mtl": material_library(list(colors))})
 
 
-HANDLERS = {"obj": Handler("mesh", read=read, write=write_file)}
+HANDLERS = {"obj": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}
