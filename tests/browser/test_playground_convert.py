@@ -5,10 +5,9 @@ the API's own answers (the job's stages and reports, the model's report, the doc
 readers of the downloaded bytes (trimesh, pygltflib, zipfile, the formats' own headers) and pixels read back
 from the WebGL canvas: the selection colour (viewer.js HIGHLIGHT, magenta, used by no file here) is counted.
 
-The tests of the assembly tree from the API (``TestDocumentTree``) skip while ``GET /v1/models/{id}`` gives no
-``nodes`` (issue 13's document API); until then the tab builds its tree from the GLB's own node graph, which
-the other tests check. The two that need each node's own meshes in the view (``as1_scene``) skip while the GLB
-export holds one flat mesh (the GLB node tree is the mesh-format part of issue 13).
+The tests of the assembly tree (``TestDocumentTree``) read it from ``GET /v1/models/{id}`` (the document's
+``nodes``); the view finds each node's meshes through the GLB's own node graph (``as1_scene`` checks that the
+GLB export carries one glTF node per document node).
 """
 
 from __future__ import annotations
@@ -533,29 +532,24 @@ def as1_document(server: Server) -> Iterator[dict[str, Any]]:
         pytest.skip(f"the shared corpus of CAD files is not at {CORPUS} (set KNOTWORK_CORPUS)")
     job = convert_with_api(server, AS1)
     model = api_model(server, job["result"]["model_id"])
-    if not model.get("nodes"):
-        pytest.skip("GET /v1/models/{id} gives no `nodes` yet (issue 13's document API): the tab shows the GLB's "
-                    "own node graph until it does")
+    assert model.get("nodes"), "GET /v1/models/{id} gives the document's nodes"
     yield model
 
 
 @pytest.fixture(scope="module")
 def as1_scene(server: Server, as1_document: dict[str, Any]) -> None:
-    """Skip a test that needs the GLB to carry the document's node tree (one glTF node per document node).
+    """The GLB carries the document's node tree (one glTF node per document node), which the view needs.
 
     The page draws the GLB and finds each node's meshes through the GLB's own node graph
-    (``document.js``: ``alignToGltf``); the GLB writer that places each part's mesh per instance
-    node is the mesh-format scene work of issue 13. Until it is in, the GLB holds one flat mesh and
-    no node of the tree has meshes of its own.
+    (``document.js``: ``alignToGltf``): a GLB of one flat mesh would leave no node meshes of its own.
     """
     import pygltflib
 
     response = httpx.get(f"{server.url}/v1/models/{as1_document['id']}/export/glb", timeout=SLOW_MS / 1000)
     assert response.status_code == 200, response.text
     gltf = pygltflib.GLTF2().load_from_bytes(response.content)
-    if len(gltf.nodes) < len(as1_document["nodes"]):
-        pytest.skip(f"the GLB export has {len(gltf.nodes)} node(s) for the document's {len(as1_document['nodes'])}: "
-                    "the page cannot tell the nodes' meshes apart until the GLB writes the node tree")
+    assert len(gltf.nodes) >= len(as1_document["nodes"]), (
+        f"the GLB export has {len(gltf.nodes)} node(s) for the document's {len(as1_document['nodes'])}")
 
 
 class TestDocumentTree:
