@@ -24,6 +24,15 @@ xcaf
 text
     What the STEP and IGES writers print: reals with every digit, STEP string
     literals in ASCII.
+brep_bridge
+    Trimmed B-rep bodies both ways: every face as NURBS with its p-curves,
+    shared edges, shells and solids (:class:`geometry.brep.BRepBody`).
+meshing, kernel_meshing
+    BRepMesh's triangles with the deviation measured against the exact faces;
+    the kernel's tessellation of imported B-reps with a per-face BRepMesh fallback.
+failures
+    ``OCC_FAILURES``: OpenCascade's exceptions as OCP raises them (not subclasses
+    of ``Standard_Failure``).
 """
 
 from __future__ import annotations
