@@ -357,3 +357,14 @@ def test_surface_knot_routes_check_limits_and_fields(client, small_client) -> No
     error = error_of(small_client.post("/v1/surfaces/insert-knot",
                                        json={"surface": patch, "direction": "u", "t": 0.5, "times": 25}))
     assert (error["code"], error["field"]) == ("limit_exceeded", "times")
+
+
+def test_homogeneous_nets_with_empty_rows_are_refused_not_crashed(client) -> None:
+    """Found by schemathesis: ``homogeneous_points: [[], []]`` reached the 500 handler (an index into an empty row)."""
+    surface = {"type": "bspline_surface", "degree_u": 1, "degree_v": 1, "knots_u": [0, 0, 1, 1],
+               "knots_v": [0, 0, 1, 1]}
+    for rows in ([[], []], [[[0, 0, 0, 1], [1, 0, 0, 1]], []]):
+        body = {"surface": {**surface, "homogeneous_points": rows}, "direction": "u", "t": 0.5}
+        response = client.post("/v1/surfaces/remove-knot", json=body)
+        assert response.status_code == 422, response.text
+        assert response.json()["error"]["field"].startswith("surface")

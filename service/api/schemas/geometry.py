@@ -91,6 +91,8 @@ def from_homogeneous(rows: Any, ndim: int) -> tuple[list[Any], list[Any]]:
         array = None
     if array is None or array.ndim != ndim:
         flat = rows if ndim == 2 else [row for line in rows for row in line]
+        if not flat or (ndim == 3 and not all(rows)):
+            raise ValueError("homogeneous_points must hold at least one point in every row")
         width = len(flat[0])
         if ndim == 3:
             count = len(rows[0])
