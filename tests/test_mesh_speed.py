@@ -69,10 +69,30 @@ def _mesh_both_ways(name: str) -> tuple:
     return serial, parallel
 
 
+_BOTH_WAYS_SCRIPT = r"""
+import pickle, sys
+sys.path.insert(0, sys.argv[1])
+from test_mesh_speed import _mesh_both_ways
+with open(sys.argv[3], "wb") as out:
+    pickle.dump(_mesh_both_ways(sys.argv[2]), out)
+"""
+
+
 @pytest.mark.parametrize("name", ["cax-if_as1-oc-214.stp", "rounded-cube_rounded-cube.step"])
-def test_brepmesh_in_parallel_makes_the_serial_mesh(name: str) -> None:
-    # In a sandbox child, as the exports run it (the thread pool starts in the child, never in the test process).
-    serial, parallel = isolated(_mesh_both_ways, name, what="meshing")
+def test_brepmesh_in_parallel_makes_the_serial_mesh(name: str, tmp_path) -> None:
+    # In a fresh interpreter: OpenCascade's thread pool must start in the process that uses it (a child forked
+    # from this test process, which has run parallel booleans, would inherit the pool without its threads).
+    import pickle
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _corpus_shape(name)  # skips without the corpus
+    out = tmp_path / "meshes.pickle"
+    done = subprocess.run([sys.executable, "-c", _BOTH_WAYS_SCRIPT, str(Path(__file__).parent), name, str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    serial, parallel = pickle.loads(out.read_bytes())
     # The same triangles face by face. (Welding picks each shared vertex's copy by the solids' hashes, so even
     # two serial runs may order coincident vertices differently, 1e-14 apart: compared as triangle soups.)
     assert parallel.vertices.shape == serial.vertices.shape
