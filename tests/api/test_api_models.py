@@ -171,7 +171,12 @@ def test_torus_mesh_formats_read_back_with_trimesh(client, torus_model, fmt) -> 
     tolerance = 0.01
     response = client.get(f"/v1/models/{torus_model['id']}/export/{fmt}?tolerance={tolerance}")
     assert response.status_code == 200, response.text
-    mesh = trimesh.load(io.BytesIO(response.content), file_type=fmt, force="mesh")
+    content = response.content
+    if fmt == "obj" and response.headers["content-type"] == "application/zip":  # coloured: the OBJ with its MTL
+        import zipfile
+
+        content = zipfile.ZipFile(io.BytesIO(content)).read("model.obj")
+    mesh = trimesh.load(io.BytesIO(content), file_type=fmt, force="mesh")
     assert mesh.is_watertight
     # The mesh is inside the chord tolerance of the surface: its volume is close to the exact one.
     assert abs(mesh.volume - TORUS_VOLUME) <= tolerance * 4 * pi**2 * R * r
