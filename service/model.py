@@ -501,6 +501,21 @@ class Instance(NamedTuple):
 
 
 # -- the document ---------------------------------------------------------------------
+def _by_id(items: Sequence[Any], kind: type[Node] | type[Part], field: str, what: str
+           ) -> tuple[dict[str, Any], dict[str, int]]:
+    """``items`` by id and each id's index, checked: every item a ``kind``, no id twice."""
+    index: dict[str, Any] = {}
+    position: dict[str, int] = {}
+    for i, item in enumerate(items):
+        if not isinstance(item, kind):
+            raise ModelError(f"{field}[{i}] must be a {kind.__name__}, got {type(item).__name__}", f"{field}[{i}]")
+        if item.id in index:
+            raise ModelError(f"{what} id {item.id!r} is used twice", f"{field}[{i}].id")
+        index[item.id] = item
+        position[item.id] = i
+    return index, position
+
+
 @dataclass(frozen=True)
 class Model:
     """A CAD document: a tree of :class:`Node` over :class:`Part`, validated once (see the module docstring).
@@ -553,24 +568,8 @@ class Model:
             raise ModelError(f"a document has at most {MAX_PARTS:,} parts, got {len(parts):,}", "parts")
         if not parts:
             raise ModelError("a document needs at least one part", "parts")
-        node_index: dict[str, Node] = {}
-        position: dict[str, int] = {}
-        for i, node in enumerate(nodes):
-            if not isinstance(node, Node):
-                raise ModelError(f"nodes[{i}] must be a Node, got {type(node).__name__}", f"nodes[{i}]")
-            if node.id in node_index:
-                raise ModelError(f"node id {node.id!r} is used twice", f"nodes[{i}].id")
-            node_index[node.id] = node
-            position[node.id] = i
-        part_index: dict[str, Part] = {}
-        part_position: dict[str, int] = {}
-        for i, part in enumerate(parts):
-            if not isinstance(part, Part):
-                raise ModelError(f"parts[{i}] must be a Part, got {type(part).__name__}", f"parts[{i}]")
-            if part.id in part_index:
-                raise ModelError(f"part id {part.id!r} is used twice", f"parts[{i}].id")
-            part_index[part.id] = part
-            part_position[part.id] = i
+        node_index, position = _by_id(nodes, Node, "nodes", "node")
+        part_index, part_position = _by_id(parts, Part, "parts", "part")
         if self.root not in node_index:
             raise ModelError(f"root {self.root!r} is not the id of a node", "root")
         parent: dict[str, str] = {}

@@ -287,6 +287,29 @@ def _parse(data: bytes) -> tuple[dict[str, Any], bytes]:
     return document, binary
 
 
+def _triangles(document: dict[str, Any], binary: bytes, primitive: Any, where: str
+               ) -> tuple[dict[str, Any], dict[str, Any], NDArray[np.float64], NDArray[np.int64]] | None:
+    """A triangle primitive's attributes, the primitive, its POSITION points and its corners, checked
+    (``where`` names it); None for a primitive of another mode (lines, points)."""
+    primitive = _object(primitive, where)
+    extensions = primitive.get("extensions", {})
+    if isinstance(extensions, dict) and "KHR_draco_mesh_compression" in extensions:
+        raise ExchangeError("Draco-compressed glTF meshes are not supported", "file")
+    if _integer(primitive.get("mode", 4), "primitive mode", 0, 6) != 4:
+        return None
+    attributes = _object(primitive.get("attributes"), "a primitive's attributes")
+    if "POSITION" not in attributes:
+        raise _malformed("a triangle primitive has no POSITION attribute")
+    points = _accessor(document, binary, attributes["POSITION"], "POSITION").astype(np.float64)
+    if "indices" in primitive:
+        corners = _accessor(document, binary, primitive["indices"], "indices").reshape(-1).astype(np.int64)
+    else:
+        corners = np.arange(points.shape[0], dtype=np.int64)
+    if corners.size % 3 or corners.max() >= points.shape[0]:
+        raise _malformed(f"bad triangle indices (a multiple of 3 below {points.shape[0]} needed)")
+    return attributes, primitive, points, corners
+
+
 def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Vertices (Z-up) and triangles of GLB ``data``, node transforms applied.
 
@@ -483,23 +506,10 @@ def _meshes(document: dict[str, Any], binary: bytes) -> tuple[NDArray[np.float64
             if not isinstance(primitives, list):
                 raise _malformed(f"mesh {node['mesh']} has no primitives array")
             for primitive in primitives:
-                primitive = _object(primitive, f"a primitive of mesh {node['mesh']}")
-                extensions = primitive.get("extensions", {})
-                if isinstance(extensions, dict) and "KHR_draco_mesh_compression" in extensions:
-                    raise ExchangeError("Draco-compressed glTF meshes are not supported", "file")
-                if _integer(primitive.get("mode", 4), "primitive mode", 0, 6) != 4:
+                found = _triangles(document, binary, primitive, f"a primitive of mesh {node['mesh']}")
+                if found is None:
                     continue
-                attributes = _object(primitive.get("attributes"), "a primitive's attributes")
-                if "POSITION" not in attributes:
-                    raise _malformed("a triangle primitive has no POSITION attribute")
-                points = _accessor(document, binary, attributes["POSITION"], "POSITION").astype(np.float64)
-                if "indices" in primitive:
-                    corners = _accessor(document, binary, primitive["indices"], "indices").reshape(-1)
-                    corners = corners.astype(np.int64)
-                else:
-                    corners = np.arange(points.shape[0], dtype=np.int64)
-                if corners.size % 3 or corners.max() >= points.shape[0]:
-                    raise _malformed(f"bad triangle indices (a multiple of 3 below {points.shape[0]} needed)")
+                attributes, primitive, points, corners = found
                 # Instancing repeats a mesh per node: what is placed is bounded, not only what is stored.
                 total_triangles += corners.size // 3
                 total_vertices += points.shape[0]
@@ -596,23 +606,10 @@ def read_scene(data: bytes) -> SceneRead | None:
             bases: dict[Any, int] = {}
             offset = 0
             for primitive in primitives:
-                primitive = _object(primitive, f"a primitive of mesh {key_index}")
-                extensions = primitive.get("extensions", {})
-                if isinstance(extensions, dict) and "KHR_draco_mesh_compression" in extensions:
-                    raise ExchangeError("Draco-compressed glTF meshes are not supported", "file")
-                if _integer(primitive.get("mode", 4), "primitive mode", 0, 6) != 4:
+                found = _triangles(document, binary, primitive, f"a primitive of mesh {key_index}")
+                if found is None:
                     continue
-                attributes = _object(primitive.get("attributes"), "a primitive's attributes")
-                if "POSITION" not in attributes:
-                    raise _malformed("a triangle primitive has no POSITION attribute")
-                points = _accessor(document, binary, attributes["POSITION"], "POSITION").astype(np.float64)
-                if "indices" in primitive:
-                    corners = _accessor(document, binary, primitive["indices"], "indices").reshape(-1)
-                    corners = corners.astype(np.int64)
-                else:
-                    corners = np.arange(points.shape[0], dtype=np.int64)
-                if corners.size % 3 or corners.max() >= points.shape[0]:
-                    raise _malformed(f"bad triangle indices (a multiple of 3 below {points.shape[0]} needed)")
+                attributes, primitive, points, corners = found
                 key.append((attributes["POSITION"], primitive.get("indices")))
                 # Primitives sharing one POSITION accessor share its vertices.
                 position = attributes["POSITION"]

@@ -173,6 +173,8 @@ from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 from OCP.XCAFDoc import XCAFDoc_ColorTool, XCAFDoc_ColorType, XCAFDoc_DocumentTool, XCAFDoc_ShapeTool
 
+from service.model import ModelError
+from service.model import similarity as model_similarity
 from service.occ.failures import OCC_FAILURES
 from service.occ.statics import configured
 from service.occ.text import BACKSLASH_STAND_IN, ascii_strings, exact_reals
@@ -192,14 +194,6 @@ MAX_DEPTH = 64
 #: Decimals a colour channel is rounded to when read: ``Quantity_Color`` stores linear RGB as
 #: float32, so an sRGB 0.8 comes back 1.1e-8 off; 6 decimals is far finer than 8-bit channels (1/255).
 COLOR_DECIMALS = 6
-
-#: A transform's linear part must be ``s R`` with ``R`` orthonormal to this (max |R^T R - I|):
-#: placements printed with 7 significant digits (3MF and OBJ tools) are orthonormal to about 1e-7;
-#: anything further off is a shear or a non-uniform scale. OpenCascade re-orthogonalizes what it gets.
-ORTHONORMAL_TOLERANCE = 1e-6
-
-#: A scale this close to 1 is 1 (the rounding of a rigid transform's determinant).
-UNIT_SCALE_TOLERANCE = 1e-12
 
 #: ``write.step.schema`` values (OpenCascade's XSTEP resource: 3 AP203, 4 AP214IS, 5 AP242DIS).
 STEP_SCHEMAS = {"AP203": 3, "AP214": 4, "AP242": 5}
@@ -268,46 +262,13 @@ def matrix_of(trsf: gp_Trsf) -> np.ndarray:
 def similarity(matrix: np.ndarray, where: str = "transform") -> tuple[float, np.ndarray, np.ndarray]:
     """Split a rigid or uniformly scaled transform into ``(scale, rotation, translation)``.
 
-    Parameters
-    ----------
-    matrix : (4, 4) float64
-        ``[[s R, t], [0, 0, 0, 1]]`` with ``R`` a rotation (det +1) and ``s > 0``.
-    where : str
-        Names the transform in error messages.
-
-    Returns
-    -------
-    scale : float
-        ``s`` (exactly 1.0 within :data:`UNIT_SCALE_TOLERANCE`).
-    rotation : (3, 3) float64
-    translation : (3,) float64
-
-    Raises
-    ------
-    XcafError
-        A mirror, a shear, a non-uniform or zero scale, a non-finite entry or
-        a last row other than ``[0, 0, 0, 1]``.
+    :func:`service.model.similarity` (the one placement check), its refusal raised as an
+    :class:`XcafError` on ``"document"`` naming ``where``.
     """
-    linear = matrix[:3, :3]
-    if not np.all(np.isfinite(matrix)):
-        raise XcafError(f"{where} has a non-finite entry", "document")
-    if not np.array_equal(matrix[3], [0.0, 0.0, 0.0, 1.0]):
-        raise XcafError(f"{where}: the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}", "document")
-    determinant = float(np.linalg.det(linear))
-    if determinant <= 0.0:
-        kind = "a mirror" if determinant < 0.0 else "degenerate"
-        raise XcafError(f"{where} is {kind} (determinant {determinant:.6g}); only rotations, translations "
-                        "and uniform scales > 0 can be placed", "document")
-    scale = float(np.cbrt(determinant))
-    if abs(scale - 1.0) <= UNIT_SCALE_TOLERANCE:
-        scale = 1.0
-    rotation = linear / scale
-    error = float(np.max(np.abs(rotation.T @ rotation - np.eye(3))))
-    if error > ORTHONORMAL_TOLERANCE:
-        raise XcafError(f"{where} is a shear or a non-uniform scale (|R^T R - I| = {error:.3g} after dividing "
-                        f"by the scale {scale:.6g}); only rotations, translations and uniform scales can be placed",
-                        "document")
-    return scale, rotation, matrix[:3, 3].copy()
+    try:
+        return model_similarity(matrix, where)
+    except ModelError as exc:
+        raise XcafError(exc.message, "document") from None
 
 
 def rigid_trsf(rotation: np.ndarray, translation: np.ndarray) -> gp_Trsf:

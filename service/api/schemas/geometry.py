@@ -108,6 +108,21 @@ def from_homogeneous(rows: Any, ndim: int) -> tuple[list[Any], list[Any]]:
     return (array[..., :-1] / weights[..., None]).tolist(), weights.tolist()
 
 
+def one_form(schema: Any, ndim: int) -> Any:
+    """Check that ``schema`` gives ``control_points`` (with optional weights) or ``homogeneous_points``, not
+    both, and turn the homogeneous form into the other (``ndim`` as :func:`from_homogeneous` takes it)."""
+    if schema.homogeneous_points is None:
+        if schema.control_points is None:
+            raise ValueError("control_points (with optional weights) or homogeneous_points is required")
+        return schema
+    if schema.control_points is not None or schema.weights is not None:
+        given = "control_points" if schema.control_points is not None else "weights"
+        raise ValueError(f"give control_points (and weights) or homogeneous_points, not both (got {given} too)")
+    schema.control_points, schema.weights = from_homogeneous(schema.homogeneous_points, ndim)
+    schema.homogeneous_points = None
+    return schema
+
+
 _ONE_FORM = (
     "The control points come in one of two forms: control_points (with optional weights), or "
     "homogeneous_points, each (w x, w y[, w z], w): exactly one of the two."
@@ -147,16 +162,7 @@ class CurveSchema(Schema):
 
     @model_validator(mode="after")
     def _one_form(self) -> CurveSchema:
-        if self.homogeneous_points is None:
-            if self.control_points is None:
-                raise ValueError("control_points (with optional weights) or homogeneous_points is required")
-            return self
-        if self.control_points is not None or self.weights is not None:
-            given = "control_points" if self.control_points is not None else "weights"
-            raise ValueError(f"give control_points (and weights) or homogeneous_points, not both (got {given} too)")
-        self.control_points, self.weights = from_homogeneous(self.homogeneous_points, 2)
-        self.homogeneous_points = None
-        return self
+        return one_form(self, 2)
 
 
 class SurfaceSchema(Schema):
@@ -191,16 +197,7 @@ class SurfaceSchema(Schema):
 
     @model_validator(mode="after")
     def _one_form(self) -> SurfaceSchema:
-        if self.homogeneous_points is None:
-            if self.control_points is None:
-                raise ValueError("control_points (with optional weights) or homogeneous_points is required")
-            return self
-        if self.control_points is not None or self.weights is not None:
-            given = "control_points" if self.control_points is not None else "weights"
-            raise ValueError(f"give control_points (and weights) or homogeneous_points, not both (got {given} too)")
-        self.control_points, self.weights = from_homogeneous(self.homogeneous_points, 3)
-        self.homogeneous_points = None
-        return self
+        return one_form(self, 3)
 
 
 #: ``[r, g, b]`` in [0, 1] or ``"#rrggbb"``.
