@@ -9,8 +9,11 @@ OpenCascade's for the same triangles (compared per triangle, since the two
 meshers do not make the same triangles). Both run as fresh processes, one
 after the other, so each pays its own interpreter start and ``import OCP``
 (about 1 s); times are the median of ``REPEAT`` runs (this machine is shared: the best run flatters whichever
-side was lucky); memory is the median of each run's largest sum
-of resident set sizes over the process and its children, sampled every 10 ms.
+side was lucky); memory is the median of each run's largest sum of proportional set sizes (PSS, from
+``/proc/PID/smaps_rollup``) over the process and its children, sampled every 10 ms. PSS charges a page
+shared by several processes to each in proportion, so a forked child (Knotwork converts in one sandbox
+child) is not counted twice for the pages it shares with its parent, as a sum of resident set sizes would
+(where PSS cannot be read, RSS is summed instead, which overstates the forked side).
 
 The corpus is ``KNOTWORK_CORPUS`` or ``../shared/corpus`` beside the
 repository (the same rule as the tests); the plate is cached by
@@ -56,7 +59,7 @@ def inputs() -> list[Path]:
 
 
 def run_measured(command: list[str]) -> tuple[float, int, str]:
-    """Wall seconds, peak resident bytes of the process tree, standard output."""
+    """Wall seconds, peak proportional set size of the process tree (bytes), standard output."""
     import psutil
 
     start = time.perf_counter()
@@ -69,7 +72,7 @@ def run_measured(command: list[str]) -> tuple[float, int, str]:
         try:
             for member in [watched, *watched.children(recursive=True)]:
                 try:
-                    total += member.memory_info().rss
+                    total += _proportional(member)
                 except psutil.Error:
                     pass
         except psutil.Error:
@@ -81,6 +84,18 @@ def run_measured(command: list[str]) -> tuple[float, int, str]:
     if process.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed ({process.returncode}): {err.decode(errors='replace')[-500:]}")
     return elapsed, peak, out.decode()
+
+
+def _proportional(process: Any) -> int:
+    """``process``'s proportional set size in bytes (its resident set size where PSS is unavailable)."""
+    try:
+        with open(f"/proc/{process.pid}/smaps_rollup") as handle:
+            for line in handle:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(process.memory_info().rss)
 
 
 def median_run(command: list[str]) -> tuple[float, int, str]:
@@ -118,7 +133,7 @@ def main() -> None:
                 rows.append(bench_file(path, Path(tmp)))
             except RuntimeError as exc:
                 rows.append((path.name[:34], "FAILED", str(exc)[:60], *[""] * 9))
-    table(rows, ("file", "ours s", "occ s", "time x", "ours MiB", "occ MiB", "mem x", "ours n/m/mat",
+    table(rows, ("file", "ours s", "occ s", "time x", "ours PSS MiB", "occ PSS MiB", "mem x", "ours n/m/mat",
                  "occ n/m/mat", "ours tri", "occ tri", "bytes/tri x"))
 
     def ratios(column: int) -> list[float]:

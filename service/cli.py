@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
+import os
+import sys
 from collections.abc import Sequence
 
 #: Modules that define subcommands; each has ``register(subparsers)``.
@@ -30,5 +33,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     return int(args.handler(args) or 0)
 
 
+def run() -> None:
+    """The ``knotwork`` program: :func:`main`, then the process ends without tearing the interpreter down.
+
+    Once OpenCascade and numba are loaded, Python's orderly shutdown (destroying every module, running
+    their finalizers) took 0.35-0.5 s here after a conversion had finished, about a quarter of converting a
+    small STEP file. Everything the commands write is written and closed (the CLI writes outputs
+    atomically and fsyncs them) before they return, so after flushing the standard streams and logging the
+    process exits at once. :func:`main` itself returns normally, for callers in the same process.
+    """
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's --help and usage errors
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        if exc.code is not None and not isinstance(exc.code, int):
+            sys.stderr.write(f"{exc.code}\n")
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be said
+            code = code or 1
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run()
