@@ -1,6 +1,10 @@
 """Knotwork's NURBS kernel: exact B-spline and NURBS geometry in NumPy and numba.
 
 Pure mathematics: nothing here imports OpenCascade, a web framework or files.
+
+scipy (sparse matrices, banded LAPACK solvers, k-d trees) is imported inside the functions that use it,
+not when the kernel loads: importing it cost 0.15-0.2 s and 37 MB here, about a tenth of converting a small
+STEP file, whose path (bridge, trimmed tessellation, GLB) never needs it.
 """
 
 from __future__ import annotations

@@ -8,14 +8,18 @@ in :mod:`geometry._kernels`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels
 from .errors import KnotVectorError, ParameterError
 from .knots import check_degree
 from .tolerances import DOMAIN_RTOL
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -124,6 +128,8 @@ def basis_matrix(knots: ArrayLike, degree: int, t: ArrayLike) -> FloatArray:
 
 def design_matrix(knots: ArrayLike, degree: int, t: ArrayLike) -> scipy.sparse.csr_array:
     """Sparse CSR matrix ``B[i, j] = N_{j, degree}(t[i])`` (as scipy's ``BSpline.design_matrix``)."""
+    import scipy.sparse  # scipy loads where it is used: see geometry/__init__
+
     k, degree, n, params = _prepare(knots, degree, t)
     spans = np.empty(params.size, dtype=np.int64)
     values = np.empty((params.size, degree + 1))

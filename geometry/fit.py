@@ -14,10 +14,6 @@ from math import comb, factorial
 from typing import Literal
 
 import numpy as np
-import scipy.linalg
-import scipy.linalg.lapack
-import scipy.sparse
-import scipy.sparse.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from . import _fit_kernels, _kernels
@@ -38,7 +34,6 @@ from .tolerances import FIT_CONDITION_LIMIT, POINT_RTOL
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-_gbsv = scipy.linalg.lapack.dgbsv
 Parametrization = Literal["uniform", "chord", "centripetal"]
 PARAMETRIZATIONS = ("uniform", "chord", "centripetal")
 
@@ -298,7 +293,9 @@ def interpolate(
         abt[n - 1, offset] = -scale
         abt[n, offset - 1] = scale
         rhs[n - 1] = d1
-    _, _, control, info = _gbsv(band, band, abt.T, rhs, overwrite_ab=True, overwrite_b=rhs is not q)
+    from scipy.linalg.lapack import dgbsv  # scipy loads where it is used: see geometry/__init__
+
+    _, _, control, info = dgbsv(band, band, abt.T, rhs, overwrite_ab=True, overwrite_b=rhs is not q)
     if info != 0 or not np.all(np.isfinite(control)):
         raise FitError("points: the interpolation system is singular for these parameters", "points")
     return BSplineCurve.construct_fast(p, knots, control, None)
@@ -406,6 +403,8 @@ def _interpolate_closed(q: FloatArray, degree: int, method: str) -> BSplineCurve
     values = np.empty((count, p + 1))
     _kernels.basis_table(knots, p, n, np.ascontiguousarray(u), span_index, values)
     columns = (span_index[:, None] - p + np.arange(p + 1)) % count
+    import scipy.sparse.linalg  # scipy loads where it is used: see geometry/__init__
+
     matrix = scipy.sparse.coo_array(
         (values.reshape(-1), (np.repeat(np.arange(count), p + 1), columns.reshape(-1))), shape=(count, count)
     ).tocsc()

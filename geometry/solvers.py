@@ -18,7 +18,6 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg.lapack
 from numpy.typing import NDArray
 
 from . import _kernels
@@ -28,9 +27,6 @@ from .tolerances import POINT_RTOL
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-_gbtrf = scipy.linalg.lapack.dgbtrf
-_gbtrs = scipy.linalg.lapack.dgbtrs
-_gbcon = scipy.linalg.lapack.dgbcon
 
 
 def averaging_sites(sites: FloatArray, degree: int) -> FloatArray:
@@ -138,15 +134,17 @@ def _band_solve(ab: FloatArray, kl: int, ku: int, rhs: FloatArray, estimate: boo
     ``ab`` is LAPACK's general band storage ``(2 kl + ku + 1, n)`` with the first ``kl`` rows free.
     Returns ``(solution, condition, info)``; ``info > 0`` means an exactly singular matrix.
     """
+    from scipy.linalg.lapack import dgbcon, dgbtrf, dgbtrs  # scipy loads where it is used: see geometry/__init__
+
     norm = float(np.max(np.sum(np.abs(ab), axis=0))) if estimate else 0.0
-    lu, pivots, info = _gbtrf(ab, kl, ku, overwrite_ab=True)
+    lu, pivots, info = dgbtrf(ab, kl, ku, overwrite_ab=True)
     if info != 0:
         return rhs, np.inf, info
     condition = float("nan")
     if estimate:
-        rcond, _ = _gbcon(kl, ku, lu, pivots, norm)
+        rcond, _ = dgbcon(kl, ku, lu, pivots, norm)
         condition = np.inf if rcond == 0.0 else 1.0 / rcond
-    solution, info = _gbtrs(lu, kl, ku, rhs, pivots, overwrite_b=True)
+    solution, info = dgbtrs(lu, kl, ku, rhs, pivots, overwrite_b=True)
     return solution, condition, info
 
 

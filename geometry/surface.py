@@ -13,7 +13,6 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from . import _surface_kernels, modify
@@ -660,6 +659,8 @@ class BSplineSurface:
         width = net.shape[2]
         columns = (spans_v[:, None] - pv + np.arange(pv + 1)).reshape(-1)
         rows_v = np.repeat(np.arange(tv.size), pv + 1)
+        import scipy.sparse  # scipy loads where it is used: see geometry/__init__
+
         basis_v = [
             scipy.sparse.csr_array((ders_v[:, k, :].reshape(-1), (rows_v, columns)), shape=(tv.size, n_v))
             for k in (0, 1)

@@ -44,8 +44,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
 from . import _mesh_kernels, parallel
@@ -1127,6 +1125,8 @@ def _assemble(
                 close = np.abs(ref_params[nearest] - mapped) <= 1e-9 * (b0 - a0)
                 rows.append(ref_ids[nearest[close]])
                 cols.append(local[close] + offsets[f])
+        import scipy.sparse.csgraph  # scipy loads where it is used: see geometry/__init__
+
         graph = scipy.sparse.coo_array(
             (np.ones(sum(r.size for r in rows)), (np.concatenate(rows), np.concatenate(cols))), shape=(n_local, n_local)
         )

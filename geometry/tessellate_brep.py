@@ -814,9 +814,6 @@ def _triangulate(xy: FloatArray, segments: IntArray, ring_segments: int) -> IntA
     segments separate; a region reaching the convex hull across a non-ring edge is outside, one whose hull
     edge is a ring segment is inside, and crossing a ring segment swaps the two (the nesting depth's parity).
     """
-    import scipy.sparse
-    import scipy.sparse.csgraph
-
     triangulation = pythoncdt.Triangulation(
         pythoncdt.VertexInsertionOrder.AUTO, pythoncdt.IntersectingConstraintEdges.NOT_ALLOWED, 0.0
     )
@@ -848,6 +845,8 @@ def _triangulate(xy: FloatArray, segments: IntArray, ring_segments: int) -> IntA
     first, second = owner[order[shared]], owner[order[shared + 1]]
     across_ring = on_ring[order[shared]]
     # regions: triangles joined across edges that are not ring segments
+    import scipy.sparse.csgraph  # scipy loads where it is used: see geometry/__init__
+
     graph = scipy.sparse.coo_matrix(
         (np.ones(int((~across_ring).sum())), (first[~across_ring], second[~across_ring])), shape=(m, m)
     )

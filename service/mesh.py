@@ -20,9 +20,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 if TYPE_CHECKING:
     from geometry.tessellate import Mesh
@@ -174,6 +171,10 @@ def _close_groups(vertices: FloatArray, radius: float) -> IntArray:
     first, inverse = _exact_groups(vertices + 0.0)  # + 0.0 makes -0.0 and 0.0 one value
     if radius <= 0.0:
         return inverse
+    from scipy.sparse import coo_matrix  # scipy loads where it is used: see geometry/__init__
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     distinct = vertices[first]
     pairs = cKDTree(distinct).query_pairs(radius, output_type="ndarray")
     if pairs.size == 0:

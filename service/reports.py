@@ -46,7 +46,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from geometry import BSplineCurve, BSplineSurface
 from geometry.brep_properties import surface_patches
@@ -248,6 +247,8 @@ def face_topology(faces: Sequence[BSplineSurface], extent: float | None = None) 
             first, last = (ends[0], ends[2]) if tuple(ends[0]) <= tuple(ends[2]) else (ends[2], ends[0])
             keys.append(np.concatenate((ends[1], first, last)))
         # curves within the tolerance have their key points within it, coordinate by coordinate
+        from scipy.spatial import cKDTree  # scipy loads where it is used: see geometry/__init__
+
         pairs = cKDTree(np.array(keys)).query_pairs(r=4 * tolerance + 1e-300, output_type="ndarray")
         for i, j in pairs:
             found = curve_relation(sides[int(i)].curve, sides[int(j)].curve, tolerance)

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import hashlib
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from shared_corpus import CORPUS
@@ -143,3 +146,28 @@ def test_the_export_reuses_the_import_s_brep_report_in_the_same_child(target: st
     assert exported["valid"] is True and imported["volume"] == pytest.approx(764518.028, rel=1e-8)
     if target == "glb":
         assert exported["exact_volume"] == imported["volume"]
+
+
+def test_a_step_to_glb_conversion_loads_no_scipy_sparse_or_spatial(tmp_path: Path) -> None:
+    """The kernel's STEP -> GLB path (bridge, trimmed tessellation, GLB writer) needs scipy's sparse
+    matrices only for faces with crease lines and its k-d trees only for BRepMesh's welding, and their import
+    cost 0.15-0.2 s of a small conversion here (geometry/__init__): they stay unloaded in a fresh interpreter
+    converting the CAx-IF assembly (rotated instances, no crease lines) the way ``knotwork convert`` does."""
+    source = CORPUS / "cax-if_as1-oc-214.stp"
+    if not source.is_file():
+        pytest.skip(f"the shared CAD corpus is not at {CORPUS}")
+    script = (
+        "import sys\n"
+        "from service.exchange import ExportOptions\n"
+        "from service.tasks.functions import read_mesh_write\n"
+        "import service.occ.sandbox as sandbox\n"
+        "sandbox._IN_CHILD = True  # the work in this process, as the CLI's one sandbox child runs it\n"
+        f"data = open({str(source)!r}, 'rb').read()\n"
+        "_, result = read_mesh_write(data, 'step', 'part', 'glb', ExportOptions(tolerance=0.01), None)\n"
+        "assert result.data[:4] == b'glTF' and result.report['triangles'] > 0, result.report\n"
+        "print(sorted(m for m in sys.modules if m in ('scipy.sparse', 'scipy.spatial')))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().splitlines()[-1] == "[]"

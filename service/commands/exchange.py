@@ -168,10 +168,10 @@ def convert_command(args: argparse.Namespace) -> int:
             bar(0.45, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
             result = export_model(imported.model, target, options)
         else:  # read, mesh and write in one sandbox child, which reports its phases to the bar
-            from service.exchange.exporting import prepare_for_fork
+            # No warm-up here (service.exchange.exporting.prepare_for_fork): it pays off where one process forks
+            # a child per job; this process forks one child, which loads just what its conversion needs.
             from service.occ.sandbox import isolated
 
-            prepare_for_fork(target)
             _, result = isolated(
                 read_mesh_write, data, source, _file_name(args.input), target, options, None,
                 what=f"the {source.upper()} to {target.upper()} conversion",

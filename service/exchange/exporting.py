@@ -22,6 +22,7 @@ from service.document_reports import document_report, tree_counts
 from service.errors import ExchangeError
 from service.mesh import MeshData, concatenated, from_kernel_mesh, mesh_summary, placed_mesh
 from service.model import Model, scale_of
+from service.occ import sandbox
 from service.occ.bridge import (
     BridgeError,
     BuiltShape,
@@ -93,8 +94,12 @@ def prepare_for_fork(fmt: str) -> None:
     loaded here are there at once, while whatever the child loads is lost
     when it exits (measured: 0.55 s of numba cache loading per export, 2 s
     importing cadquery for AMF and VRML). This changes no result.
-    Imports warm their readers' own code and need nothing here.
+    Imports warm their readers' own code and need nothing here. In a sandbox child (a job's or
+    ``knotwork convert``'s one child for its read, mesh and write) nothing is forked any more, so there is
+    nothing to warm: the child loads what its own conversion uses.
     """
+    if sandbox.in_sandbox():
+        return
     from geometry import primitives
 
     # Everything OpenCascade meshing and measuring touches in the kernel (a sphere has poles, which

@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from service.budget import MAX_TRIANGLES
 from service.errors import ExchangeError
@@ -91,11 +90,33 @@ def _trs(matrix: NDArray[np.float64]) -> dict[str, list[float]]:
     if np.any(translation != 0.0):
         out["translation"] = translation.tolist()
     if not np.array_equal(rotation, np.eye(3)):
-        quaternion = Rotation.from_matrix(rotation).as_quat()
-        out["rotation"] = (quaternion / np.linalg.norm(quaternion)).tolist()
+        out["rotation"] = quaternion(rotation).tolist()
     if scale != 1.0:
         out["scale"] = [scale, scale, scale]
     return out
+
+
+def quaternion(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The unit quaternion ``(x, y, z, w)`` of a 3x3 rotation matrix.
+
+    Shepperd's method, as scipy's ``Rotation.from_matrix`` computes it: of ``trace`` and the three diagonal
+    entries, the largest decides which component is found from a square root, the others from sums and
+    differences of off-diagonal pairs, so no division by a small number happens. (Written here rather than
+    importing scipy.spatial for it: see ``geometry/__init__``; tested against scipy.)
+    """
+    m = rotation
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    choice = int(np.argmax([m[0, 0], m[1, 1], m[2, 2], trace]))
+    q = np.empty(4)
+    if choice == 3:
+        q[:] = m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1], 1.0 + trace
+    else:
+        i, j, k = choice, (choice + 1) % 3, (choice + 2) % 3
+        q[i] = 1.0 - trace + 2.0 * m[i, i]
+        q[j] = m[j, i] + m[i, j]
+        q[k] = m[k, i] + m[i, k]
+        q[3] = m[k, j] - m[j, k]
+    return q / np.linalg.norm(q)  # type: ignore[no-any-return]
 
 
 def _y_up(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
