@@ -449,6 +449,12 @@ class Node:
     part: str | None = None
     product: str | None = None
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Unpickled (a model handed back by a sandbox child), the identity must be the shared IDENTITY again, as
+        # after construction: the document record, and so the model id, leaves identity placements out by ``is``.
+        self.__dict__.update(state)
+        object.__setattr__(self, "transform", placement(self.transform))
+
     def __post_init__(self) -> None:
         _check_id(self.id, "id")
         object.__setattr__(self, "name", sanitize_name(self.name, DEFAULT_NODE_NAME))

@@ -373,3 +373,25 @@ def test_a_scaled_instance_scales_its_world_placement():
 def test_renamed_renames_the_document_and_its_root():
     model = pair().renamed("other\x00 name")
     assert model.name == model.node("n0").name == "other name" and model.parts[0].name == "ball"
+
+
+@settings(max_examples=40, deadline=None)
+@given(documents())
+def test_a_pickled_document_keeps_its_id_and_its_shared_identity(model: Model):
+    # A sandbox child hands its model back pickled; the record (and so the id) leaves identity placements
+    # out by ``is IDENTITY``, so the unpickled nodes must hold the shared identity again.
+    import pickle
+
+    back = pickle.loads(pickle.dumps(model))
+    assert model_digest(back) == model_digest(model)
+    assert model_record(back) == model_record(model)
+    for ours, theirs in zip(model.nodes, back.nodes):
+        assert (ours.transform is IDENTITY) == (theirs.transform is IDENTITY)
+        assert np.array_equal(ours.transform, theirs.transform) and not theirs.transform.flags.writeable
+
+
+def test_an_identity_node_unpickled_is_the_shared_identity():
+    import pickle
+
+    node = pickle.loads(pickle.dumps(Node("n1", "a", np.eye(4), part="p0")))
+    assert node.transform is IDENTITY

@@ -118,6 +118,7 @@ so they work in fresh (spawned) worker processes.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -269,6 +270,27 @@ def import_model(data: bytes, fmt: str, name: str | None = None) -> ImportResult
     """
     from . import importing
 
+    info = _importable(data, fmt, name)
+    model, report = importing.read(data, info, name)
+    return ImportResult(model, _jsonable(report))
+
+
+def import_model_deferred(data: bytes, fmt: str, name: str | None = None) -> tuple[Model, Callable[[], ImportResult]]:
+    """:func:`import_model` whose result comes from the callable: the model now, its report when asked.
+
+    In a sandbox child (a conversion's, which meshes the model next), a large B-rep file's parts are
+    validated and integrated meanwhile in a child of their own, on the other core
+    (:func:`service.exchange.importing.read_deferred`); elsewhere the report is made at once.
+    """
+    from . import importing
+
+    info = _importable(data, fmt, name)
+    model, finish = importing.read_deferred(data, info, name)
+    return model, lambda: ImportResult(model, _jsonable(finish()))
+
+
+def _importable(data: bytes, fmt: str, name: str | None) -> FormatInfo:
+    """The format of an import, once ``data`` and ``name`` are checked."""
     info = format_info(fmt)
     if not info.can_import:
         raise ExchangeError(f"format {info.name!r} can be exported but not imported", "format")
@@ -282,8 +304,7 @@ def import_model(data: bytes, fmt: str, name: str | None = None) -> ImportResult
         raise ExchangeError(f"the file is larger than {limits.MAX_IMPORT_BYTES} bytes", "file")
     if name is not None and (not isinstance(name, str) or not name.strip()):
         raise ExchangeError("name must be a non-empty string", "name")
-    model, report = importing.read(data, info, name)
-    return ImportResult(model, _jsonable(report))
+    return info
 
 
 def mesh_model(  # type: ignore[no-untyped-def]

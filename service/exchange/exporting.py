@@ -239,16 +239,14 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
     tolerance = options.tolerance
     box: dict[str, list[float]] | None = None
     if built:
-        reports = {part.id: part_report(part, built[part.id]) for part in exact_parts}
+        # The box now (relative tolerances and BRepMesh's floor need it); validity and mass properties after
+        # the meshing, so an import measuring the parts beside this process (service.exchange.importing) is
+        # waited for only then.
         if model.is_single:
-            exact = reports[model.parts[0].id]
+            box = bounding_box(built[model.parts[0].id].shape)
         else:
-            shapes = [placed_shape(built[i.part.id], i.transform).shape
-                      for i in model.instances() if i.part.id in built]
-            exact = document_report(model, reports, bounding_box(compound_of(shapes)))
-        source = {"valid": exact["valid"], "faces": exact["faces"], "solids": exact["solids"],
-                  "shells": exact["shells"], "exact_volume": exact["volume"], "exact_area": exact["area"]}
-        box = exact["bbox"]
+            box = bounding_box(compound_of([placed_shape(built[i.part.id], i.transform).shape
+                                            for i in model.instances() if i.part.id in built]))
         if options.relative:
             tolerance *= _diagonal(box)
             if tolerance <= 0:
@@ -310,6 +308,11 @@ def mesh_parts(model: Model, options: ExportOptions, max_triangles: int | None =
         used += counts[part.id] * int(mesh.triangles.shape[0])
         check_triangle_count(used, budget)
         meshes[part.id] = mesh
+    if built:
+        reports = {part.id: part_report(part, built[part.id]) for part in exact_parts}
+        exact = reports[model.parts[0].id] if model.is_single else document_report(model, reports, box)
+        source = {"valid": exact["valid"], "faces": exact["faces"], "solids": exact["solids"],
+                  "shells": exact["shells"], "exact_volume": exact["volume"], "exact_area": exact["area"]}
     return PartMeshes(meshes, face_counts, source, tolerance if built else float("nan"), fallback_faces,
                       tuple(warnings))
 

@@ -13,6 +13,7 @@ document's report made from them with the instance transforms applied
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -23,37 +24,62 @@ from service.mesh import MeshData, mesh_summary, weld
 from service.model import Model, ModelError, Node, Part, make_mesh
 from service.occ.bridge import BridgeError, BuiltShape, compound_of, count, placed
 from service.occ.properties import bounding_box, shape_report
-from service.occ.sandbox import SandboxError, isolated
+from service.occ.sandbox import SandboxError, in_background, in_sandbox, isolated
 
 from . import registry
 from .documents import model_from_xdocument
 from .limits import read_time_limit
-from .reports import empty_report, remember_brep_reports
+from .reports import empty_report, remember_brep_reports, remember_pending_brep_reports
 from .scene import ReadPart, SceneRead, scene_from_meshes
 
 if TYPE_CHECKING:
     from .formats import FormatInfo
 
 
-def _read_cad(data: bytes, fmt: str) -> dict[str, Any]:
-    """In the sandbox: read the file's tree, make the document, measure each part once; picklable facts."""
+#: A file of at least this many faces is measured (BRepCheck, adaptive integration: 3 s of the 1,206-face plate)
+#: in a child beside a conversion's mesher when asked (:func:`read_deferred`); below, a fork costs more than
+#: it saves (10-20 ms against a few ms of measuring).
+BACKGROUND_FACES = 200
+
+
+def _measure(shapes: dict[str, BuiltShape]) -> dict[str, dict[str, Any]]:
+    """:func:`shape_report` of each part, by part id."""
+    return {part_id: shape_report(built.shape) for part_id, built in shapes.items()}
+
+
+def _read_cad(data: bytes, fmt: str, defer: bool = False) -> dict[str, Any]:
+    """In the sandbox: read the file's tree, make the document, measure each part once; picklable facts.
+
+    With ``defer`` (only where the caller runs in place, in its sandbox child: the result is not pickled),
+    a large file's parts are measured in a child beside the caller, ``"finish"`` gives the reports when
+    they are needed, and the export in the same child waits for them when it first needs one.
+    """
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
 
     reader = registry.handler(fmt).read
     assert reader is not None
     document = reader(data)
-    if all(count(p.shape, TopAbs_FACE) == 0 and count(p.shape, TopAbs_EDGE) == 0 for p in document.parts):
+    faces = [count(p.shape, TopAbs_FACE) for p in document.parts]
+    if all(f == 0 and count(p.shape, TopAbs_EDGE) == 0 for f, p in zip(faces, document.parts)):
         raise ExchangeError(f"the {fmt.upper()} file contains no faces or edges", "file")
     model = model_from_xdocument(document)
     shapes = {f"p{k}": BuiltShape(part.shape, (), 0, 0) for k, part in enumerate(document.parts)}
-    part_reports = {part_id: shape_report(built.shape) for part_id, built in shapes.items()}
     box = bounding_box(compound_of([placed(shapes[i.part.id], i.transform).shape for i in model.instances()]))
-    report = document_report(model, part_reports, box)
+    breps = {part.brep: part.id for part in model.parts if part.brep is not None and part.id in shapes}
+
+    def reports(part_reports: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        return {"report": document_report(model, part_reports, box), "parts": parts_report(model, part_reports)}
+
+    found = {"model": model, "unit": document.unit, "schema": document.schema}
+    if defer and sum(faces) >= BACKGROUND_FACES:
+        pending = in_background(_measure, shapes, what=f"measuring the {fmt.upper()} file's parts")
+        remember_pending_brep_reports(breps, pending)
+        found["finish"] = lambda: reports(pending.result())
+        return found
+    part_reports = _measure(shapes)
     # The export in the same sandbox child checks and integrates no part again.
-    remember_brep_reports({part.brep: part_reports[part.id] for part in model.parts
-                           if part.brep is not None and part.id in part_reports})
-    return {"model": model, "report": report, "parts": parts_report(model, part_reports),
-            "unit": document.unit, "schema": document.schema}
+    remember_brep_reports({brep: part_reports[part_id] for brep, part_id in breps.items()})
+    return {**found, **reports(part_reports)}
 
 
 def _read_mesh(data: bytes, fmt: str) -> tuple[np.ndarray, np.ndarray]:
@@ -97,25 +123,47 @@ def tree_model(found: SceneRead, info: FormatInfo, name: str | None) -> tuple[Mo
 
 def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[str, Any]]:
     """The model and report of ``data`` in format ``info``."""
+    model, finish = _read(data, info, name, defer=False)
+    return model, finish()
+
+
+def read_deferred(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, Callable[[], dict[str, Any]]]:
+    """As :func:`read`, the report given later by the callable: inside a sandbox child (a conversion's), a
+    large B-rep file's parts are measured by a child of its own meanwhile (:data:`BACKGROUND_FACES`), on the
+    other core, while the caller meshes. The callable raises what measuring raised."""
+    return _read(data, info, name, defer=in_sandbox())
+
+
+def _read(data: bytes, info: FormatInfo, name: str | None, defer: bool
+          ) -> tuple[Model, Callable[[], dict[str, Any]]]:
     handler = registry.handler(info.name)
     if handler.kind == "model":
         assert handler.read is not None
         model, report = handler.read(data, name)
-        return model, report
+        return model, lambda: report
     what = f"the {info.name.upper()} reader"
     try:
         if handler.kind == "brep":
-            found = isolated(_read_cad, data, info.name, what=what, time_limit=read_time_limit(len(data)))
+            found = isolated(_read_cad, data, info.name, defer, what=what, time_limit=read_time_limit(len(data)))
             model = found["model"] if name is None else found["model"].renamed(name)
-            report = empty_report(info.name, model.name)
-            report.update(found["report"])
-            report.update(unit=found["unit"], schema=found["schema"], curves=0, parts=found["parts"],
-                          **tree_counts(model))
-            return model, report
+
+            def finish() -> dict[str, Any]:
+                try:
+                    measured = found["finish"]() if "finish" in found else found
+                except SandboxError as exc:  # measuring beside the caller crashed or ran out of time or memory
+                    raise ExchangeError(exc.message, "file") from None
+                report = empty_report(info.name, model.name)
+                report.update(measured["report"])
+                report.update(unit=found["unit"], schema=found["schema"], curves=0, parts=measured["parts"],
+                              **tree_counts(model))
+                return report
+
+            return model, finish
         if handler.read_scene is not None:
             tree = isolated(_read_mesh_tree, data, info.name, what=what, time_limit=read_time_limit(len(data)))
             if isinstance(tree, SceneRead):
-                return tree_model(tree, info, name)
+                model, report = tree_model(tree, info, name)
+                return model, lambda: report
             vertices, triangles = tree
         else:
             vertices, triangles = isolated(_read_mesh, data, info.name, what=what,
@@ -135,4 +183,4 @@ def read(data: bytes, info: FormatInfo, name: str | None) -> tuple[Model, dict[s
     report = empty_report(info.name, model.name)
     report.update(mesh_summary(MeshData(vertices, triangles, None, None, None, None, "imported")))
     report.update(unit=unit, faces=0, solids=0, shells=0, curves=0, **tree_counts(model))
-    return model, report
+    return model, lambda: report

@@ -14,6 +14,7 @@ from service.document_reports import document_report, parts_report, tree_counts
 from service.model import Model, Part
 from service.occ.bridge import BuiltShape, count, shape_from_part
 from service.occ.properties import bounding_box, faces_in_solids, shape_report, volume_properties
+from service.occ.sandbox import Pending
 
 #: Keys every report has (values null unless the format fills them); see the package docstring.
 REPORT_KEYS = (
@@ -31,8 +32,9 @@ def empty_report(fmt: str, name: str) -> dict[str, Any]:
     return report
 
 
-#: :func:`shape_report` of the parts of the last file read in this process, by the SHA-256 of their BRep bytes.
-_BREP_REPORTS: dict[bytes, dict[str, Any]] = {}
+#: :func:`shape_report` of the parts of the last file read in this process, by the SHA-256 of their BRep bytes;
+#: or, while they are measured beside this process, a part's id and the measurement to wait for.
+_BREP_REPORTS: dict[bytes, dict[str, Any] | tuple[str, Pending[dict[str, dict[str, Any]]]]] = {}
 
 
 def remember_brep_reports(reports: Mapping[bytes, Mapping[str, Any]]) -> None:
@@ -49,8 +51,19 @@ def remember_brep_reports(reports: Mapping[bytes, Mapping[str, Any]]) -> None:
         _BREP_REPORTS[hashlib.sha256(brep).digest()] = copy.deepcopy(dict(report))
 
 
+def remember_pending_brep_reports(parts: Mapping[bytes, str], pending: Pending[dict[str, dict[str, Any]]]) -> None:
+    """As :func:`remember_brep_reports`, for reports still being made: ``pending`` gives them by part id,
+    ``parts`` maps each part's BRep bytes to its id. The export waits for them when it first needs one."""
+    _BREP_REPORTS.clear()
+    for brep, part_id in parts.items():
+        _BREP_REPORTS[hashlib.sha256(brep).digest()] = (part_id, pending)
+
+
 def _remembered_brep_report(brep: bytes) -> dict[str, Any] | None:
     report = _BREP_REPORTS.get(hashlib.sha256(brep).digest())
+    if isinstance(report, tuple):
+        part_id, pending = report
+        report = pending.result()[part_id]
     return None if report is None else copy.deepcopy(report)
 
 

@@ -27,7 +27,7 @@ import struct
 import sys
 import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
 
@@ -153,13 +153,99 @@ def isolated(
         # Already in a sandbox child (one sandbox for a whole job's read, mesh and write): the work runs here,
         # under the limits of the sandbox it is in, whose caller maps a crash, a timeout or running out of memory.
         return work(*args)
+    pid, read_end = _start(work, args, memory_headroom, progress is not None)
+    return _collect(pid, read_end, what, time_limit, progress)  # type: ignore[no-any-return]
+
+
+class Pending(Generic[T]):
+    """Work running in a child forked by :func:`in_background`, next to its caller; :meth:`result` waits for it."""
+
+    def __init__(self, what: str, time_limit: float, started: tuple[int, int] | None = None,
+                 value: tuple[bool, Any] = (False, None)) -> None:
+        self._what, self._time_limit, self._started, self._value = what, time_limit, started, value
+        self._deadline = time.monotonic() + time_limit
+
+    def result(self) -> T:
+        """The work's result, as :func:`isolated` returns it (its errors raised the same way), once."""
+        if self._started is not None:
+            pid, read_end = self._started
+            self._started = None
+            try:
+                self._value = (True, _collect(pid, read_end, self._what, self._time_limit, None, self._deadline))
+            except BaseException as exc:
+                self._value = (False, exc)
+        done, value = self._value
+        if not done:
+            raise value
+        return value  # type: ignore[no-any-return]
+
+    def cancel(self) -> None:
+        """Stop the work if it still runs (the child killed and reaped); a later :meth:`result` raises."""
+        if self._started is None:
+            return
+        pid, read_end = self._started
+        self._started = None
+        self._value = (False, SandboxError(f"{self._what} was cancelled"))
+        os.close(read_end)
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.waitpid(pid, 0)
+
+
+def in_background(
+    work: Callable[..., T], *args: Any, what: str = "OpenCascade", time_limit: float = DEFAULT_TIME_LIMIT,
+    memory_headroom: int = DEFAULT_MEMORY_HEADROOM,
+) -> Pending[T]:
+    """``work(*args)`` in a forked child that runs beside the caller on another core; :meth:`Pending.result`.
+
+    The child starts from the caller's memory (its shapes and models need no pickling; only the result
+    comes back), under the same limits and failure mapping as :func:`isolated`. The work must not start
+    OpenCascade's thread pool or numba's parallel kernels (a sandbox child holds the kernel's parallel lock,
+    and so does a child forked from it). Where forking does not exist, or on one core, the work runs now in
+    the caller and :meth:`Pending.result` gives what it gave.
+    """
+    if not hasattr(os, "fork") or usable_cores() < 2:
+        try:
+            return Pending(what, time_limit, value=(True, work(*args)))
+        except Exception as exc:  # raised again by result(), where the caller expects the work's errors
+            return Pending(what, time_limit, value=(False, exc))
+    return Pending(what, time_limit, started=_start(work, args, memory_headroom, False))
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _die_with(parent: int) -> None:
+    """In a child: be killed when ``parent`` ends (Linux's ``PR_SET_PDEATHSIG``), so that no child outlives a
+    worker, or a sandbox child killed at its time limit, and goes on computing for nobody."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the time limits still bound the child
+        return
+    if os.getppid() != parent:  # the parent ended before the request took effect
+        os._exit(70)
+
+
+def _start(work: Callable[..., Any], args: tuple[Any, ...], memory_headroom: int, reports: bool) -> tuple[int, int]:
+    """Fork a child that runs ``work(*args)`` and writes its outcome to a pipe: ``(pid, read end)``."""
     read_end, write_end = os.pipe()
     limit = _address_space() + memory_headroom
     sys.stdout.flush()
     sys.stderr.flush()
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # child: runs the work, writes the outcome, exits; never returns into the caller
-        _enter_child(write_end if progress is not None else None)
+        _die_with(parent)
+        _enter_child(write_end if reports else None)
         os.close(read_end)
         status = 70
         try:
@@ -182,18 +268,25 @@ def isolated(
         finally:
             os._exit(status)
     os.close(write_end)
+    return pid, read_end
+
+
+def _collect(pid: int, read_end: int, what: str, time_limit: float,
+             progress: Callable[[float, str, str], None] | None, deadline: float | None = None) -> Any:
+    """Read the child's frames until it is done (passing progress on), reap it, return or raise its outcome."""
     buffer = bytearray()
     outcome: bytes | None = None
-    deadline = time.monotonic() + time_limit
+    deadline = time.monotonic() + time_limit if deadline is None else deadline
     timed_out = False
     try:
         while True:
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                timed_out = True
-                break
-            ready, _, _ = select.select([read_end], [], [], min(remaining, 1.0))
+            # what the child wrote before the deadline is read even when the caller comes late (Pending.result)
+            ready, _, _ = select.select([read_end], [], [], max(0.0, min(remaining, 1.0)))
             if not ready:
+                if remaining <= 0:
+                    timed_out = True
+                    break
                 continue
             chunk = os.read(read_end, 1 << 20)
             if not chunk:

@@ -31,6 +31,7 @@ from service.exchange import (
     bundled,
     export_model,
     import_model,
+    import_model_deferred,
     mesh_model,
     normalize_options,
 )
@@ -162,11 +163,11 @@ def read_mesh_write(
     the phases go to the caller through the sandbox's pipe (:func:`service.occ.sandbox.report`)."""
     from service.occ.sandbox import report
 
-    imported = import_model(data, source, name)
+    model, imported = import_model_deferred(data, source, name)  # a large file measured beside the mesher
     report(0.45, f"exporting {target}", PHASE_MESH if FORMATS[target].mesh else PHASE_WRITE)
-    exported = export_model(imported.model, target, options, max_triangles)
+    exported = export_model(model, target, options, max_triangles)
     report(0.9, f"exported {target}", PHASE_WRITE)
-    return imported, exported
+    return imported(), exported
 
 
 def conversion_time_limit(size: int) -> float:
