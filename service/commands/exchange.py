@@ -148,7 +148,7 @@ def convert_command(args: argparse.Namespace) -> int:
 
     def work() -> int:
         from service.exchange import FORMATS, ExportOptions, export_model, format_from_filename, import_model
-        from service.tasks.functions import KERNEL_JSON, conversion_time_limit, read_mesh_write
+        from service.tasks.functions import KERNEL_JSON, conversion_time_limit, convert_bytes
 
         source = format_from_filename(str(args.input))
         target = format_from_filename(str(args.output))
@@ -172,8 +172,8 @@ def convert_command(args: argparse.Namespace) -> int:
             # a child per job; this process forks one child, which loads just what its conversion needs.
             from service.occ.sandbox import isolated
 
-            _, result = isolated(
-                read_mesh_write, data, source, _file_name(args.input), target, options, None,
+            result = isolated(
+                convert_bytes, data, source, _file_name(args.input), target, options, None,
                 what=f"the {source.upper()} to {target.upper()} conversion",
                 time_limit=conversion_time_limit(len(data)), progress=bar,
             )

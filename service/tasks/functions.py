@@ -170,6 +170,14 @@ def read_mesh_write(
     return imported(), exported
 
 
+def convert_bytes(
+    data: bytes, source: str, name: str | None, target: str, options: ExportOptions, max_triangles: int | None = None
+) -> ExportResult:
+    """:func:`read_mesh_write` for a caller that keeps only the export (``knotwork convert``): the model and its
+    report are not pickled back from the sandbox child."""
+    return read_mesh_write(data, source, name, target, options, max_triangles)[1]
+
+
 def conversion_time_limit(size: int) -> float:
     """Seconds a conversion's one sandbox child may run on a file of ``size`` bytes: the reader's limit
     (:func:`service.exchange.limits.read_time_limit`) and the export's (the sandbox's default), as when
