@@ -152,3 +152,20 @@ def test_a_conversion_measuring_its_parts_beside_the_mesher_reports_what_the_ste
     assert exported.report == expected_export.report
     assert exported.data == expected_export.data
     assert _no_children_left()
+
+
+def _soft_limit() -> int:
+    import resource
+
+    return resource.getrlimit(resource.RLIMIT_AS)[0]
+
+
+def _limits_of_child_and_grandchild() -> tuple[int, int]:
+    return _soft_limit(), in_background(_soft_limit).result()
+
+
+@needs_two_cores
+def test_a_child_of_a_sandbox_child_stays_under_its_parents_address_space_limit() -> None:
+    child, grandchild = sandbox.isolated(_limits_of_child_and_grandchild)
+    assert 0 < child < 2**62  # the sandbox set one
+    assert grandchild == child

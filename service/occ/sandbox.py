@@ -252,8 +252,10 @@ def _start(work: Callable[..., Any], args: tuple[Any, ...], memory_headroom: int
             try:
                 _prepare_child()
                 if memory_headroom > 0:
-                    _, hard = resource.getrlimit(resource.RLIMIT_AS)
-                    if hard == resource.RLIM_INFINITY or limit < hard:
+                    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+                    # never above the limit this process is under (a child of a sandbox child keeps its parent's)
+                    if (soft == resource.RLIM_INFINITY or limit < soft) and (
+                            hard == resource.RLIM_INFINITY or limit < hard):
                         resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
                 payload = pickle.dumps(("ok", work(*args)), protocol=pickle.HIGHEST_PROTOCOL)
             except MemoryError:
