@@ -1035,6 +1035,22 @@ paths:
           title: Mesher
         description: 'Mesh formats: Knotwork''s tessellator (imported B-reps too: trimmed faces, watertight, a face it cannot
           mesh filled from BRepMesh and listed in the report''s fallback_faces) or OpenCascade''s BRepMesh.'
+      - name: compression
+        in: query
+        required: false
+        schema:
+          enum:
+          - none
+          - draco
+          type: string
+          description: 'GLB only (422 for another format): draco writes Draco-compressed primitives (KHR_draco_mesh_compression,
+            required by the file), positions quantized so each vertex moves by at most a tenth of the tolerance (the bound
+            is added to the report''s deviation; report.compression says how). Never by default: a viewer needs a Draco decoder.'
+          default: none
+          title: Compression
+        description: 'GLB only (422 for another format): draco writes Draco-compressed primitives (KHR_draco_mesh_compression,
+          required by the file), positions quantized so each vertex moves by at most a tenth of the tolerance (the bound is
+          added to the report''s deviation; report.compression says how). Never by default: a viewer needs a Draco decoder.'
       - name: node
         in: query
         required: false
@@ -1355,6 +1371,17 @@ paths:
                   description: 'Mesh formats: Knotwork''s tessellator (imported B-reps too: trimmed faces, watertight, a face
                     it cannot mesh filled from BRepMesh and listed in the report''s fallback_faces) or OpenCascade''s BRepMesh.'
                   default: knotwork
+                compression:
+                  type: string
+                  enum:
+                  - none
+                  - draco
+                  title: Compression
+                  description: 'GLB only (422 for another format): draco writes Draco-compressed primitives (KHR_draco_mesh_compression,
+                    required by the file), positions quantized so each vertex moves by at most a tenth of the tolerance (the
+                    bound is added to the report''s deviation; report.compression says how). Never by default: a viewer needs
+                    a Draco decoder.'
+                  default: none
                 node:
                   type: string
                   pattern: ^[A-Za-z0-9_.:-]{1,64}$

@@ -102,6 +102,7 @@ def _report(
     stored = repository.load_meta(storage, model_id).get("report", {})
     report: dict[str, Any] = {"format": fmt, "name": name, "valid": None, **mesh_summary(mesh)}
     report.update({key: stored.get(source) for key, source in _SOURCE.items()})
+    report.update(written.report)
     shift = written.rounding
     if mesh.deviation is not None:
         report["deviation"] = None if not np.isfinite(shift) else mesh.deviation + shift

@@ -52,6 +52,8 @@ def register(subparsers: Any) -> None:
     convert.add_argument("--ascii", action="store_true", help="STL/PLY as text")
     convert.add_argument("--mesher", default="knotwork", help="knotwork (default) or occ (OpenCascade BRepMesh)")
     convert.add_argument("--timestamp", default=None, help="fixed ISO 8601 time stamp for reproducible output")
+    convert.add_argument("--compression", default="none",
+                         help="GLB mesh compression: none (default) or draco (KHR_draco_mesh_compression)")
     convert.set_defaults(handler=convert_command)
 
     info = subparsers.add_parser(
@@ -147,7 +149,14 @@ def convert_command(args: argparse.Namespace) -> int:
     bar = ProgressBar(sys.stderr)
 
     def work() -> int:
-        from service.exchange import FORMATS, ExportOptions, export_model, format_from_filename, import_model
+        from service.exchange import (
+            FORMATS,
+            ExportOptions,
+            check_compression,
+            export_model,
+            format_from_filename,
+            import_model,
+        )
         from service.tasks.functions import KERNEL_JSON, conversion_time_limit, read_mesh_write
 
         source = format_from_filename(str(args.input))
@@ -156,8 +165,9 @@ def convert_command(args: argparse.Namespace) -> int:
             schema=args.schema, unit=args.unit, iges_mode=args.iges_mode,
             tolerance=_number(args.tolerance, "--tolerance"), relative=bool(args.relative),
             angular_tolerance=_number(args.angular_tolerance, "--angular-tolerance"), ascii=bool(args.ascii),
-            mesher=args.mesher, timestamp=args.timestamp,
+            mesher=args.mesher, timestamp=args.timestamp, compression=args.compression,
         )
+        check_compression(target, options.compression)
         directory = args.output.resolve().parent
         if not directory.is_dir():
             raise _BadInput(f"{args.output}: the directory {directory} does not exist")

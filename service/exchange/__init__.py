@@ -27,7 +27,7 @@ brep      yes     yes     no    OpenCascade native text
 stl       yes     yes     yes   binary (default) or ``ascii``
 obj       yes     yes     yes   with vertex normals
 ply       yes     yes     yes   binary little-endian or ``ascii``
-glb       yes     yes     yes   glTF 2.0 binary, Y-up, normals
+glb       yes     yes     yes   glTF 2.0 binary, Y-up, normals; ``compression="draco"``
 3mf       yes     yes     yes   core spec, millimetres
 amf       no      yes     yes   through cadquery's AmfWriter
 wrl       no      yes     yes   VRML 2.0 through cadquery's exporter (OpenCascade VrmlAPI)
@@ -128,6 +128,7 @@ from service.model import Model
 
 from . import limits
 from .formats import (
+    COMPRESSIONS,
     FORMATS,
     IGES_MODES,
     MESHERS,
@@ -136,12 +137,14 @@ from .formats import (
     UNITS,
     ExportOptions,
     FormatInfo,
+    check_compression,
     format_from_filename,
     format_info,
     normalize_options,
 )
 
 __all__ = [
+    "COMPRESSIONS",
     "FORMATS",
     "IGES_MODES",
     "MESHERS",
@@ -156,6 +159,7 @@ __all__ = [
     "FormatInfo",
     "ImportResult",
     "bundled",
+    "check_compression",
     "convert",
     "export_model",
     "format_from_filename",

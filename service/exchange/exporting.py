@@ -367,6 +367,7 @@ def _export_mesh(
     warnings = [*parts.warnings, *written.warnings]
     report = mesh_summary(mesh)
     report.update(source)
+    report.update(written.report)
     if mesh.deviation is not None:
         report["deviation"] = None if not np.isfinite(shift) else mesh.deviation + shift
     if shift and np.isfinite(shift):

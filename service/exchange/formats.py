@@ -50,7 +50,8 @@ FORMATS: Mapping[str, FormatInfo] = MappingProxyType({
     "stl": FormatInfo("stl", (".stl",), "model/stl", True, True, True, _MESH_OPTIONS + ("ascii",), "stl"),
     "obj": FormatInfo("obj", (".obj",), "model/obj", True, True, True, _MESH_OPTIONS, "obj"),
     "ply": FormatInfo("ply", (".ply",), "application/x-ply", True, True, True, _MESH_OPTIONS + ("ascii",), "ply"),
-    "glb": FormatInfo("glb", (".glb",), "model/gltf-binary", True, True, True, _MESH_OPTIONS, "gltf"),
+    "glb": FormatInfo("glb", (".glb",), "model/gltf-binary", True, True, True, _MESH_OPTIONS + ("compression",),
+                      "gltf"),
     "3mf": FormatInfo("3mf", (".3mf",), "model/3mf", True, True, True, _MESH_OPTIONS + ("timestamp",), "threemf"),
     "amf": FormatInfo("amf", (".amf",), "application/x-amf", False, True, True, _MESH_OPTIONS, "amf"),
     "wrl": FormatInfo("wrl", (".wrl", ".vrml"), "model/vrml", False, True, True, _MESH_OPTIONS, "vrml"),
@@ -61,6 +62,8 @@ SCHEMAS = ("AP203", "AP214", "AP242")
 UNITS = ("mm", "cm", "m", "inch")
 IGES_MODES = ("faces", "brep")
 MESHERS = ("knotwork", "occ")
+#: Mesh compression: none, or Draco (GLB's ``KHR_draco_mesh_compression``; :mod:`service.exchange.draco`).
+COMPRESSIONS = ("none", "draco")
 
 #: Millimetres per unit.
 UNIT_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "inch": 25.4}
@@ -97,6 +100,9 @@ class ExportOptions:
         ISO 8601 date-time (``"2024-01-01T00:00:00"``) written in place of the
         current time (STEP FILE_NAME, IGES dates, 3MF zip entries): the same
         model and options then give the same bytes.
+    compression : {"none", "draco"}
+        GLB: Draco-compressed primitives (never by default); refused for other formats
+        (:func:`check_compression`).
     """
 
     schema: str = "AP214"
@@ -108,9 +114,11 @@ class ExportOptions:
     ascii: bool = False
     mesher: str = "knotwork"
     timestamp: str | None = None
+    compression: str = "none"
 
     def __post_init__(self) -> None:
         _choice(self.schema, SCHEMAS, "schema")
+        _choice(self.compression, COMPRESSIONS, "compression")
         _choice(self.unit, UNITS, "unit")
         _choice(self.iges_mode, IGES_MODES, "iges_mode")
         _choice(self.mesher, MESHERS, "mesher")
@@ -167,6 +175,13 @@ def format_from_filename(filename: str) -> str:
     raise ExchangeError(f"cannot tell the format of {filename!r} from its extension (known: {known})", "format")
 
 
+def check_compression(fmt: str, compression: str) -> None:
+    """Refuse a compression that ``fmt`` cannot write (``ExchangeError``, ``field="compression"``)."""
+    if compression != "none" and "compression" not in FORMATS[fmt].options:
+        can = ", ".join(info.name for info in FORMATS.values() if "compression" in info.options)
+        raise ExchangeError(f"{fmt} cannot be compressed (compression is for {can} only)", "compression")
+
+
 def normalize_options(fmt: str, options: Mapping[str, Any]) -> dict[str, Any]:
     """The options that matter to ``fmt`` (its ``FormatInfo.options``), validated, with defaults filled in.
 
@@ -181,5 +196,8 @@ def normalize_options(fmt: str, options: Mapping[str, Any]) -> dict[str, Any]:
         raise ExchangeError(f"{fmt} cannot be exported", "format")
     known = {k: v for k, v in options.items() if v is not None}
     checked = asdict(ExportOptions(**known))
+    check_compression(fmt, checked["compression"])
+    if checked["compression"] == "none":  # the default leaves the cache keys of uncompressed exports as they were
+        del checked["compression"]
     # A fixed timestamp changes the bytes, so it is part of the cache key; without one the export's own time is used.
     return {name: checked[name] for name in info.options if name in checked and checked[name] is not None}

@@ -26,7 +26,9 @@ accessors are refused with a clear error.
 from __future__ import annotations
 
 import json
+import math
 import struct
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -38,6 +40,7 @@ from service.errors import ExchangeError
 from service.mesh import MeshData, float32_rounding, vertex_normals
 from service.model import IDENTITY, Color, ModelError, similarity
 
+from . import draco
 from .registry import Handler, Written
 from .scene import MeshScene, ReadNode, ReadPart, SceneRead, settle_colors, triangle_colors
 
@@ -140,6 +143,47 @@ class _Buffer:
         self.accessors.append(accessor)
         return len(self.accessors) - 1
 
+    def view(self, blob: bytes) -> int:
+        """Append ``blob`` as one buffer view without a target (a Draco bitstream); the view's index."""
+        self.views.append({"buffer": 0, "byteOffset": self.length, "byteLength": len(blob)})
+        padded = _pad(blob, b"\x00")
+        self.blobs.append(padded)
+        self.length += len(padded)
+        return len(self.views) - 1
+
+    def described(self, component: int, kind: str, count: int, values: NDArray[Any] | None = None) -> int:
+        """An accessor without a buffer view (its data is a Draco primitive's), with ``values``' min/max."""
+        accessor: dict[str, Any] = {"componentType": component, "count": count, "type": kind}
+        if values is not None:
+            accessor["min"] = values.min(axis=0).tolist()
+            accessor["max"] = values.max(axis=0).tolist()
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+
+def _draco_primitive(buffer: _Buffer, positions: NDArray[np.float64], normals: NDArray[np.float32],
+                     corners: NDArray[np.int64], grid: draco.Grid) -> dict[str, Any] | None:
+    """A primitive's ``attributes``, ``indices`` and Draco extension for ``corners`` ((m, 3) of the part's vertices).
+
+    ``positions`` and ``normals`` ((n, 3), Y-up) are the part's; the triangles' own vertices are
+    encoded on the part's grid. A triangle that repeats a vertex (no area; Draco drops it) is left
+    out; None when no triangle is left.
+    """
+    corners = corners[(corners[:, 0] != corners[:, 1]) & (corners[:, 1] != corners[:, 2])
+                      & (corners[:, 0] != corners[:, 2])]
+    if corners.shape[0] == 0:
+        return None
+    used, inverse = np.unique(corners, return_inverse=True)
+    encoded = draco.encode(positions[used], normals[used].astype(np.float64), inverse.reshape(-1, 3), grid)
+    count = int(encoded.positions.shape[0])
+    return {
+        "attributes": {"POSITION": buffer.described(5126, "VEC3", count, encoded.positions),
+                       "NORMAL": buffer.described(5126, "VEC3", count)},
+        "indices": buffer.described(5123 if count <= 65535 else 5125, "SCALAR", 3 * int(encoded.triangles.shape[0])),
+        "extensions": {draco.EXTENSION: {"bufferView": buffer.view(encoded.data),
+                                         "attributes": encoded.attribute_ids}},
+    }
+
 
 def _unit_normals(mesh: MeshData) -> NDArray[np.float32]:
     """Float32 unit vertex normals in the Y-up frame: the exact surface's, else area-weighted ones.
@@ -160,7 +204,7 @@ def _unit_normals(mesh: MeshData) -> NDArray[np.float32]:
     return (single / np.linalg.norm(single, axis=1, keepdims=True)).astype("<f4")
 
 
-def write_scene(scene: MeshScene) -> bytes:
+def write_scene(scene: MeshScene, grids: Mapping[str, draco.Grid] | None = None) -> bytes:
     """GLB bytes of a document: its node tree over one glTF mesh per part, Y-up.
 
     Every document node is a glTF node (same order, names, local transforms as TRS); the root is
@@ -170,50 +214,68 @@ def write_scene(scene: MeshScene) -> bytes:
     instance whose colour differs from its part's gets its own glTF mesh over the same accessors.
     Y-up (glTF) from Z-up (CAD): positions and normals rotated by :data:`Z_UP_TO_Y_UP`, each local
     transform conjugated by it, so the placed world coordinates are the rotated CAD ones.
+
+    ``grids``: Draco-compress every primitive (``KHR_draco_mesh_compression``, required), each
+    part's positions quantized on its grid (by part id, in the Y-up frame: :func:`draco_grids`);
+    a primitive then holds the vertices its triangles use, and its accessors describe the decoded
+    data (no buffer view). The node tree, transforms and materials are the same as without.
     """
     model = scene.model
     buffer = _Buffer()
     materials: dict[Color | None, int] = {}
+    frames: dict[str, tuple[NDArray[np.float64], NDArray[np.float32]]] = {}
     attributes: dict[str, dict[str, int]] = {}
-    groups: dict[str, list[tuple[NDArray[np.int64], int]]] = {}
+    groups: dict[str, list[tuple[NDArray[np.int64], dict[str, Any] | None]]] = {}
     meshes: list[dict[str, Any]] = []
-    mesh_index: dict[tuple[str, tuple[Color | None, ...]], int] = {}
+    mesh_index: dict[tuple[str, tuple[Color | None, ...]], int | None] = {}
     node_index = {node.id: k for k, node in enumerate(model.nodes)}
     nodes: list[dict[str, Any]] = []
     effective = {instance.path[-1]: instance.color for instance in model.instances()}
+
+    def primitive(part_id: str, mesh: MeshData, triangles: NDArray[np.int64]) -> dict[str, Any] | None:
+        """The ``attributes`` and ``indices`` (and Draco extension) of the part's ``triangles``."""
+        if part_id not in frames:
+            frames[part_id] = (mesh.vertices @ Z_UP_TO_Y_UP.T, _unit_normals(mesh))
+        positions, normals = frames[part_id]
+        if grids is not None:
+            return _draco_primitive(buffer, positions, normals, mesh.triangles[triangles], grids[part_id])
+        if part_id not in attributes:
+            attributes[part_id] = {
+                "POSITION": buffer.add(positions.astype("<f4"), 5126, "VEC3", 34962, bounds=True),
+                "NORMAL": buffer.add(normals, 5126, "VEC3", 34962),
+            }
+        small = mesh.vertices.shape[0] <= 65535
+        corners = mesh.triangles[triangles].reshape(-1)
+        return {"attributes": attributes[part_id],
+                "indices": buffer.add(corners.astype("<u2" if small else "<u4"), 5123 if small else 5125, "SCALAR",
+                                      34963)}
 
     def mesh_of(part_id: str, color: Color | None) -> int | None:
         mesh = scene.meshes.get(part_id)
         if mesh is None or mesh.triangles.shape[0] == 0:
             return None
         part = model.part(part_id)
-        if part_id not in attributes:
-            positions = (mesh.vertices @ Z_UP_TO_Y_UP.T).astype("<f4")
-            attributes[part_id] = {
-                "POSITION": buffer.add(positions, 5126, "VEC3", 34962, bounds=True),
-                "NORMAL": buffer.add(_unit_normals(mesh), 5126, "VEC3", 34962),
-            }
         shown = triangle_colors(part, mesh, color)
         key = (part_id, tuple(c for c, _ in shown))
         if key in mesh_index:
             return mesh_index[key]
-        small = mesh.vertices.shape[0] <= 65535
         known = groups.setdefault(part_id, [])
         primitives = []
         for group_color, triangles in shown:
-            # An index accessor depends on the triangles only: shared by every glTF mesh of the part.
+            # A primitive's data depends on the triangles only: shared by every glTF mesh of the part.
             found = next((k for k, (t, _) in enumerate(known) if np.array_equal(t, triangles)), None)
             if found is None:
-                corners = mesh.triangles[triangles].reshape(-1)
-                known.append((triangles, buffer.add(corners.astype("<u2" if small else "<u4"),
-                                                    5123 if small else 5125, "SCALAR", 34963)))
+                known.append((triangles, primitive(part_id, mesh, triangles)))
                 found = len(known) - 1
+            fields = known[found][1]
+            if fields is None:
+                continue
             if group_color not in materials:
                 materials[group_color] = len(materials)
-            primitives.append({"attributes": attributes[part_id], "indices": known[found][1], "mode": 4,
-                               "material": materials[group_color]})
-        meshes.append({"name": part.name, "primitives": primitives})
-        mesh_index[key] = len(meshes) - 1
+            primitives.append({**fields, "mode": 4, "material": materials[group_color]})
+        if primitives:
+            meshes.append({"name": part.name, "primitives": primitives})
+        mesh_index[key] = len(meshes) - 1 if primitives else None
         return mesh_index[key]
 
     for node in model.nodes:
@@ -234,6 +296,8 @@ def write_scene(scene: MeshScene) -> bytes:
         "nodes": nodes,
         "extras": {"unit": "mm"} if model.unit is None else {"unit": "mm", "source_unit": model.unit},
     }
+    if grids is not None and meshes:
+        document.update(extensionsUsed=[draco.EXTENSION], extensionsRequired=[draco.EXTENSION])
     if meshes:
         document.update(meshes=meshes, materials=[_material(color) for color in materials],
                         buffers=[{"byteLength": len(binary)}], bufferViews=buffer.views, accessors=buffer.accessors)
@@ -698,9 +762,52 @@ def read_scene(data: bytes) -> SceneRead | None:
     return SceneRead(tuple(out), tuple(parts), 0)
 
 
+def export_tolerance(scene: MeshScene, options: ExportOptions) -> float:
+    """The export's absolute tolerance (mm): the mesh's promise, else the options' (relative: times the diagonal)."""
+    if scene.flat.tolerance is not None:
+        return float(scene.flat.tolerance)
+    if not options.relative or scene.flat.vertices.shape[0] == 0:
+        return float(options.tolerance)
+    box = scene.flat.vertices.max(axis=0) - scene.flat.vertices.min(axis=0)
+    return float(options.tolerance * np.linalg.norm(box))
+
+
+def draco_grids(scene: MeshScene, budget: float) -> dict[str, draco.Grid]:
+    """Each meshed part's quantization grid (Y-up frame) for a placed error of at most ``budget`` (mm) where it can.
+
+    A part placed with scale ``s`` magnifies its quantization error by ``s``, so its own budget is
+    ``budget / s`` (:meth:`MeshScene.max_scales`).
+    """
+    grids: dict[str, draco.Grid] = {}
+    for part_id, scale in scene.max_scales().items():
+        vertices = scene.meshes[part_id].vertices
+        if vertices.shape[0]:
+            grids[part_id] = draco.part_grid(vertices @ Z_UP_TO_Y_UP.T, budget / scale)
+    return grids
+
+
 def write_file(scene: MeshScene, options: ExportOptions) -> Written:
-    """:func:`write_scene`; GLB stores float32 coordinates (the rounding of the placed vertices measured)."""
-    return Written(write_scene(scene), rounding=scene_rounding(scene))
+    """:func:`write_scene`; GLB stores float32 coordinates (the rounding of the placed vertices measured).
+
+    ``options.compression == "draco"``: Draco-compressed primitives, positions quantized so each
+    placed vertex moves by at most :data:`service.exchange.draco.QUANTIZATION_SHARE` of the export's
+    tolerance (more only where float32 itself rounds more: the bound is what is added to the
+    deviation); the report's ``compression`` says how (bits, the bound).
+    """
+    if options.compression != "draco":
+        return Written(write_scene(scene), rounding=scene_rounding(scene))
+    grids = draco_grids(scene, draco.QUANTIZATION_SHARE * export_tolerance(scene, options))
+    scales = scene.max_scales()
+    bound = max((grid.bound() * scales[p] for p, grid in grids.items()), default=0.0)
+    bits = [grid.bits for grid in grids.values()]
+    report = {"compression": {"method": "draco", "extension": draco.EXTENSION,
+                              "position_bits": [min(bits, default=0), max(bits, default=0)],
+                              "normal_bits": draco.NORMAL_BITS, "level": draco.COMPRESSION_LEVEL,
+                              "position_error": bound, "normal_angle": draco.NORMAL_ANGLE}}
+    angle = math.degrees(draco.NORMAL_ANGLE)
+    warning = (f"Draco compression: positions quantized to {min(bits, default=0)}-{max(bits, default=0)} bits per "
+               f"coordinate, normals to {draco.NORMAL_BITS} bits (within {angle:.2g} degrees)")
+    return Written(write_scene(scene, grids), report=report, warnings=(warning,), rounding=bound)
 
 
 HANDLERS = {"glb": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}

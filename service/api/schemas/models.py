@@ -22,6 +22,7 @@ StepSchema = Literal["AP203", "AP214", "AP242"]
 Unit = Literal["mm", "cm", "m", "inch"]
 IgesMode = Literal["faces", "brep"]
 Mesher = Literal["knotwork", "occ"]
+Compression = Literal["none", "draco"]
 
 MODEL_ID = r"^[0-9a-f]{64}$"
 
@@ -195,6 +196,13 @@ class ExportQuery(BaseModel):
         description="Mesh formats: Knotwork's tessellator (imported B-reps too: trimmed faces, watertight, a face "
         "it cannot mesh filled from BRepMesh and listed in the report's fallback_faces) or OpenCascade's BRepMesh.",
     )
+    compression: Compression = Field(
+        default="none",
+        description="GLB only (422 for another format): draco writes Draco-compressed primitives "
+        "(KHR_draco_mesh_compression, required by the file), positions quantized so each vertex moves by at most a "
+        "tenth of the tolerance (the bound is added to the report's deviation; report.compression says how). "
+        "Never by default: a viewer needs a Draco decoder.",
+    )
     node: str | None = Field(
         default=None,
         pattern=r"^[A-Za-z0-9_.:-]{1,64}$",
@@ -219,6 +227,7 @@ class ExportQuery(BaseModel):
             "ascii": self.ascii,
             "mesher": self.mesher,
             "timestamp": self.timestamp,
+            "compression": self.compression,
         }
 
 
