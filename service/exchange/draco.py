@@ -34,8 +34,9 @@ from service.errors import ExchangeError
 EXTENSION = "KHR_draco_mesh_compression"
 #: Share of the export's tolerance (mm) the position quantization may add to the reported deviation.
 QUANTIZATION_SHARE = 0.1
-#: Bits per position coordinate: at least this many (coarser grids save little), at most Draco's limit.
-MIN_POSITION_BITS = 8
+#: Bits per position coordinate: at least 12 (a step of 1/4095 of the part's box, however coarse the
+#: tolerance: coarser grids save little and deform small parts visibly), at most Draco's limit.
+MIN_POSITION_BITS = 12
 MAX_POSITION_BITS = 30
 #: Bits of the octahedral normal quantization: the decoded normal is within :data:`NORMAL_ANGLE` of the
 #: written unit normal (measured bound, tests/test_draco.py).
