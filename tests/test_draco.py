@@ -255,3 +255,27 @@ def test_compression_options() -> None:
 
 def test_normal_angle_is_below_a_tenth_of_a_degree() -> None:
     assert math.degrees(NORMAL_ANGLE) < 0.1
+
+
+# -- the command line -------------------------------------------------------------------------------
+
+
+def test_cli_compression(tmp_path: Path) -> None:
+    import json
+
+    from test_cli import assert_bad_input, knotwork
+
+    from geometry import primitives
+
+    (tmp_path / "torus.json").write_text(json.dumps(primitives.torus(5.0, 1.5).to_dict()))
+    result = knotwork("convert", "torus.json", "torus.glb", "--compression", "draco", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["compression"]["method"] == "draco"
+    gltf = pygltflib.GLTF2.load_from_bytes((tmp_path / "torus.glb").read_bytes())
+    assert gltf.extensionsRequired == [EXTENSION]
+    before = {p.name for p in tmp_path.iterdir()}
+    for target, value in (("torus.stl", "draco"), ("again.glb", "zip")):
+        result = knotwork("convert", "torus.json", target, "--compression", value, cwd=tmp_path)
+        assert_bad_input(result, tmp_path, before)
+        assert "compression" in result.stderr
