@@ -16,6 +16,7 @@ import os
 import statistics
 import struct
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -72,15 +73,15 @@ def main() -> None:
     corpus = Path(os.environ.get("KNOTWORK_CORPUS", Path(__file__).resolve().parents[2] / "shared" / "corpus"))
     plain_options = ExportOptions(tolerance=TOLERANCE)
     draco_options = ExportOptions(tolerance=TOLERANCE, compression="draco")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for path in (corpus / "cax-if_as1-oc-214.stp", cached_step()):
         model = document(path)
         parts = mesh_parts(model, plain_options)
         scene = MeshScene(model, parts.meshes, place_meshes(model, parts))
         plain, packed = write_file(scene, plain_options), write_file(scene, draco_options)
         plain_time, draco_time, decode_time = median_times(
-            [lambda: write_file(scene, plain_options), lambda: write_file(scene, draco_options),
-             lambda: decode_all(packed.data)])
+            [partial(write_file, scene, plain_options), partial(write_file, scene, draco_options),
+             partial(decode_all, packed.data)])
         stored = sum(mesh.triangles.shape[0] for mesh in scene.meshes.values())
         compression = packed.report["compression"]
         rows.append((path.stem[:28], str(stored), f"{len(plain.data) / 1e6:.3f}", f"{len(packed.data) / 1e6:.3f}",
