@@ -34,7 +34,7 @@ from test_mesh_scene import COARSE, FAST, RELATIVE, accessor_array, colored_docu
 from service.exchange import ExchangeError, ExportOptions, export_model, import_model, normalize_options
 from service.exchange import draco as draco_module
 from service.exchange.draco import EXTENSION, MAX_POSITION_BITS, MIN_POSITION_BITS, NORMAL_ANGLE, Grid
-from service.model import Model, Node, Part
+from service.model import Model, Node, Part, make_mesh
 
 DRACO = {"compression": "draco"}
 
@@ -226,6 +226,19 @@ def test_as1_compressed(tmp_path: Path) -> None:
     _, model = corpus_document("cax-if_as1-oc-214.stp")
     plain, packed = check_compressed(tmp_path, model, COARSE)
     assert len(packed) < len(plain) / 2
+
+
+def test_a_triangle_that_repeats_a_vertex_is_left_out_and_said(tmp_path: Path) -> None:
+    tetra = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [1, 1, 2]])
+    model = Model("d", (Part("p0", "tetra", None, mesh=make_mesh(tetra, faces)),), (Node("n0", "tetra", part="p0"),))
+    result = export_model(model, "glb", ExportOptions(compression="draco"))
+    assert validate(tmp_path, result.data)["errors"] == 0
+    assert any("1 stored triangles repeat a vertex" in w for w in result.report["warnings"])
+    gltf = pygltflib.GLTF2.load_from_bytes(result.data)
+    view = gltf.bufferViews[gltf.meshes[0].primitives[0].extensions[EXTENSION]["bufferView"]]
+    decoded = DracoPy.decode(gltf.binary_blob()[view.byteOffset:view.byteOffset + view.byteLength])
+    assert len(decoded.faces) == 4
 
 
 def test_compressed_glb_import_is_refused_clearly() -> None:

@@ -15,9 +15,10 @@ float32 rounding of the arithmetic, so a vertex by at most :meth:`Grid.bound`:
 ``sqrt(3) * (step / 2 + 4 * 2**-24 * M)`` with ``M`` the largest coordinate magnitude on the grid.
 Every primitive of a part is quantized on the part's grid (its box), so a vertex shared by two
 primitives (a colour boundary) decodes to the same point in both and no crack opens between them.
-:func:`position_bits` picks the fewest bits whose bound keeps within the budget the writer gives
-(:data:`QUANTIZATION_SHARE` of the export's tolerance); the bound, magnified by the part's largest
-instance scale, is added to the export's reported deviation.
+:func:`position_bits` picks the fewest bits (at least :data:`MIN_POSITION_BITS`) whose bound keeps
+within the budget the writer gives (:data:`QUANTIZATION_SHARE` of the export's tolerance, divided by
+the part's largest instance scale); the bound, magnified by that scale, is added to the export's
+reported deviation.
 """
 
 from __future__ import annotations

@@ -11,6 +11,13 @@ unlike its part gets its own glTF mesh over the same accessors (a glTF node
 cannot override a material). The written file passes the Khronos
 glTF-Validator with no error (tests/test_mesh_scene.py).
 
+With ``compression="draco"`` (asked for, never by default) every primitive is
+Draco-compressed instead (``KHR_draco_mesh_compression``, required;
+:mod:`service.exchange.draco`): the same nodes, meshes and materials, each
+primitive holding the vertices its triangles use, quantized on its part's
+grid within a tenth of the export's tolerance (the bound is added to the
+deviation; tests/test_draco.py).
+
 glTF is Y-up with metres as its nominal unit; CAD is Z-up. The exporter
 rotates by -90 degrees about X, ``(x, y, z) -> (x, z, -y)``: positions and
 normals by ``R`` (:data:`Z_UP_TO_Y_UP`), each local transform conjugated to
@@ -161,6 +168,12 @@ class _Buffer:
         return len(self.accessors) - 1
 
 
+def _repeats_a_vertex(triangles: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Which triangles ((m, 3) indices) name a vertex twice: (m,) bool."""
+    return ((triangles[:, 0] == triangles[:, 1]) | (triangles[:, 1] == triangles[:, 2])
+            | (triangles[:, 0] == triangles[:, 2]))
+
+
 def _draco_primitive(buffer: _Buffer, positions: NDArray[np.float64], normals: NDArray[np.float32],
                      corners: NDArray[np.int64], grid: draco.Grid) -> dict[str, Any] | None:
     """A primitive's ``attributes``, ``indices`` and Draco extension for ``corners`` ((m, 3) of the part's vertices).
@@ -169,8 +182,7 @@ def _draco_primitive(buffer: _Buffer, positions: NDArray[np.float64], normals: N
     encoded on the part's grid. A triangle that repeats a vertex (no area; Draco drops it) is left
     out; None when no triangle is left.
     """
-    corners = corners[(corners[:, 0] != corners[:, 1]) & (corners[:, 1] != corners[:, 2])
-                      & (corners[:, 0] != corners[:, 2])]
+    corners = corners[~_repeats_a_vertex(corners)]
     if corners.shape[0] == 0:
         return None
     used, inverse = np.unique(corners, return_inverse=True)
@@ -807,7 +819,11 @@ def write_file(scene: MeshScene, options: ExportOptions) -> Written:
     angle = math.degrees(draco.NORMAL_ANGLE)
     warning = (f"Draco compression: positions quantized to {min(bits, default=0)}-{max(bits, default=0)} bits per "
                f"coordinate, normals to {draco.NORMAL_BITS} bits (within {angle:.2g} degrees)")
-    return Written(write_scene(scene, grids), report=report, warnings=(warning,), rounding=bound)
+    warnings = [warning]
+    degenerate = sum(int(np.count_nonzero(_repeats_a_vertex(scene.meshes[p].triangles))) for p in grids)
+    if degenerate:
+        warnings.append(f"{degenerate} stored triangles repeat a vertex (no area): left out of the Draco primitives")
+    return Written(write_scene(scene, grids), report=report, warnings=tuple(warnings), rounding=bound)
 
 
 HANDLERS = {"glb": Handler("mesh", read=read, write=write_file, read_scene=read_scene)}
