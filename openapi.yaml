@@ -912,6 +912,11 @@ paths:
       description: 'The model in ``format``; options that the format does not use are ignored (and do not split the cache).
 
 
+        Except ``compression``: ``draco`` is for GLB only, and 422 for another format (a file asked for
+
+        compressed and served uncompressed would be a silent surprise).
+
+
         ``node`` exports one sub-assembly or part instance of the document alone, placed where it sits in
 
         the whole (:meth:`service.model.Model.subtree`); the file is named after the node.'

@@ -175,7 +175,7 @@ class ModelResponse(Response):
 
 
 class ExportQuery(BaseModel):
-    """Exporter options; each format uses the ones that apply to it and ignores the rest."""
+    """Exporter options; each format uses the ones that apply to it and ignores the rest (``compression`` aside)."""
 
     # Query values arrive as text, so they are parsed (lax), not strict.
     model_config = ConfigDict(extra="forbid", strict=False)
