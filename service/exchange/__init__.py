@@ -102,6 +102,10 @@ lengths in millimetres, whatever the file's unit; absent values are null):
 ``fallback_faces``  mesh exports of B-reps: the faces (numbered as ``faces`` counts them,
                  instance after instance) that BRepMesh meshed where the kernel could not;
                  ``[]`` when the kernel meshed every face (null for other exports)
+``compression``  GLB with ``compression="draco"`` only: ``method``, ``extension``,
+                 ``position_bits`` (fewest and most over the parts), ``normal_bits``, ``level``,
+                 ``position_error`` (mm, placed: the quantization bound included in ``deviation``)
+                 and ``normal_angle`` (radians) (:mod:`.draco`)
 ``bytes``        size of the exported data
 ``warnings``     list of strings
 
