@@ -10,14 +10,20 @@ and world boxes of each mesh's triangles within the report's ``compression.posit
 from __future__ import annotations
 
 import base64
+from pathlib import Path
 from typing import Any
 
+import DracoPy
 import numpy as np
+import pygltflib
 from test_playground import ready
+from test_playground_convert import CUBE, check_download, choose, fresh_copy, needs_corpus, open_convert, wait_state
 
 from geometry import primitives
 from service.exchange import ExportOptions, export_model
 from service.model import Model, Node, Part
+
+EXTENSION = "KHR_draco_mesh_compression"
 
 READ = """async ([plain, packed]) => {
   const THREE = await import("three");
@@ -95,3 +101,24 @@ def test_three_reads_the_draco_glb(page: Any) -> None:
         slack = bound + 1e-6 * max(1.0, np.abs(a["min"]).max(), np.abs(a["max"]).max())
         np.testing.assert_allclose(b["min"], a["min"], rtol=0, atol=slack)
         np.testing.assert_allclose(b["max"], a["max"], rtol=0, atol=slack)
+
+
+@needs_corpus
+def test_the_convert_tab_downloads_a_draco_glb(page: Any, tmp_path: Path) -> None:
+    """The Convert tab's "GLB (Draco)" button: the model's export with compression=draco, beside the plain GLB."""
+    open_convert(page)
+    choose(page, fresh_copy(CUBE, tmp_path, "draco"))
+    assert wait_state(page, "ready", "failed") == "ready", page.get_by_test_id("convert-drop-error").text_content()
+    name, packed = check_download(page, "glb-draco", tmp_path / "draco")
+    _, plain = check_download(page, "glb", tmp_path / "plain")
+    assert name.endswith(".glb")
+    packed_gltf = pygltflib.GLTF2.load_from_bytes(packed)
+    assert packed_gltf.extensionsRequired == [EXTENSION]
+    assert pygltflib.GLTF2.load_from_bytes(plain).extensionsUsed in (None, [])
+    blob = packed_gltf.binary_blob()
+    triangles = 0
+    for mesh in packed_gltf.meshes:
+        for primitive in mesh.primitives:
+            view = packed_gltf.bufferViews[primitive.extensions[EXTENSION]["bufferView"]]
+            triangles += len(DracoPy.decode(blob[view.byteOffset:view.byteOffset + view.byteLength]).faces)
+    assert triangles == 12  # the 10 mm cube: two triangles a face

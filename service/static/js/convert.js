@@ -11,14 +11,16 @@ import { TreeView } from "./tree.js";
 import { Viewer } from "./viewer.js";
 
 // What POST /v1/conversions imports and what GET /v1/models/{id}/export/{format} writes (service/exchange's
-// FORMATS table), with the file name endings that tell the format.
+// FORMATS table), with the file name endings that tell the format. An export is [key, label], or [key, label,
+// format, query options] for a format with options (the Draco-compressed GLB: ?compression=draco).
 const IMPORTS = [
   ["STEP", [".step", ".stp"]], ["IGES", [".iges", ".igs"]], ["BREP", [".brep"]], ["STL", [".stl"]],
   ["OBJ", [".obj"]], ["PLY", [".ply"]], ["GLB", [".glb"]], ["3MF", [".3mf"]], ["kernel JSON", [".json"]],
 ];
 const EXPORTS = [
   ["step", "STEP"], ["iges", "IGES"], ["brep", "BREP"], ["stl", "STL"], ["obj", "OBJ"], ["ply", "PLY"],
-  ["glb", "GLB"], ["3mf", "3MF"], ["amf", "AMF"], ["wrl", "VRML"], ["json", "JSON"],
+  ["glb", "GLB"], ["glb-draco", "GLB (Draco)", "glb", { compression: "draco" }], ["3mf", "3MF"], ["amf", "AMF"],
+  ["wrl", "VRML"], ["json", "JSON"],
 ];
 // Job polling: quick at first (small files finish in well under a second), then at most once a second.
 const POLL_FIRST_MS = 150;
@@ -421,16 +423,16 @@ export function setupConvert() {
 
   // -- downloads ----------------------------------------------------------------------------------------------
   const buttons = new Map();
-  for (const [format, label] of EXPORTS) {
+  for (const [key, label, format = key, options = {}] of EXPORTS) {
     const button = document.createElement("button");
     button.type = "button";
     button.className = "action secondary";
-    button.dataset.testid = `convert-download-${format}`;
+    button.dataset.testid = `convert-download-${key}`;
     button.dataset.format = format;
     button.textContent = label;
-    button.addEventListener("click", () => save(format, label, button));
+    button.addEventListener("click", () => save(format, label, button, options));
     $("convert-downloads").append(button);
-    buttons.set(format, button);
+    buttons.set(key, button);
   }
 
   function setDownloads(enabled) {
@@ -450,11 +452,13 @@ export function setupConvert() {
     $("convert-scope-node-label").textContent = usable ? `only “${state.doc.nodes.get(state.selected).name}”` : "only the selected node (select one below the top)";
   }
 
-  async function save(format, label, button) {
+  async function save(format, label, button, options) {
     const model = state.model;
     if (!model) return;
     const scoped = document.querySelector("[data-testid='convert-scope-node']").checked && state.selected !== null;
-    const query = scoped ? `?${new URLSearchParams({ node: state.selected })}` : "";
+    const params = new URLSearchParams(options);
+    if (scoped) params.set("node", state.selected);
+    const query = params.toString() ? `?${params}` : "";
     const path = `${model.links.export.replace("{format}", format)}${query}`;
     hide("convert-download-error");
     button.disabled = true;
