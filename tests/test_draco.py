@@ -120,9 +120,13 @@ def check_compressed(tmp_path: Path, model: Model, options: ExportOptions) -> tu
                                                                        for m in b.meshes]
     compression = packed.report["compression"]
     promised = compression["position_error"]
-    tolerance = options.tolerance if not options.relative else None
+    # Within a tenth of the tolerance promised (absolute: after relative scaling; an imported mesh
+    # promises none, then the options' absolute tolerance is the export's).
+    tolerance = packed.report["tolerance"]
+    if tolerance is None and not options.relative:
+        tolerance = options.tolerance
     if tolerance is not None:
-        assert promised <= draco_module.QUANTIZATION_SHARE * tolerance
+        assert promised <= draco_module.QUANTIZATION_SHARE * tolerance * (1 + 1e-12)
     # The deviation promise stays honest: the mesh's own deviation (3MF writes coordinates exactly)
     # plus the quantization bound.
     exact = export_model(model, "3mf", options).report["deviation"]
