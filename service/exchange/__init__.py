@@ -27,7 +27,7 @@ brep      yes     yes     no    OpenCascade native text
 stl       yes     yes     yes   binary (default) or ``ascii``
 obj       yes     yes     yes   with vertex normals
 ply       yes     yes     yes   binary little-endian or ``ascii``
-glb       yes     yes     yes   glTF 2.0 binary, Y-up, normals
+glb       yes     yes     yes   glTF 2.0 binary, Y-up, normals; ``compression="draco"``
 3mf       yes     yes     yes   core spec, millimetres
 amf       no      yes     yes   through cadquery's AmfWriter
 wrl       no      yes     yes   VRML 2.0 through cadquery's exporter (OpenCascade VrmlAPI)
@@ -102,6 +102,10 @@ lengths in millimetres, whatever the file's unit; absent values are null):
 ``fallback_faces``  mesh exports of B-reps: the faces (numbered as ``faces`` counts them,
                  instance after instance) that BRepMesh meshed where the kernel could not;
                  ``[]`` when the kernel meshed every face (null for other exports)
+``compression``  GLB with ``compression="draco"`` only: ``method``, ``extension``,
+                 ``position_bits`` (fewest and most over the parts), ``normal_bits``, ``level``,
+                 ``position_error`` (mm, placed: the quantization bound included in ``deviation``)
+                 and ``normal_angle`` (radians) (:mod:`.draco`)
 ``bytes``        size of the exported data
 ``warnings``     list of strings
 
@@ -129,6 +133,7 @@ from service.model import Model
 
 from . import limits
 from .formats import (
+    COMPRESSIONS,
     FORMATS,
     IGES_MODES,
     MESHERS,
@@ -137,12 +142,14 @@ from .formats import (
     UNITS,
     ExportOptions,
     FormatInfo,
+    check_compression,
     format_from_filename,
     format_info,
     normalize_options,
 )
 
 __all__ = [
+    "COMPRESSIONS",
     "FORMATS",
     "IGES_MODES",
     "MESHERS",
@@ -157,6 +164,7 @@ __all__ = [
     "FormatInfo",
     "ImportResult",
     "bundled",
+    "check_compression",
     "convert",
     "export_model",
     "format_from_filename",
