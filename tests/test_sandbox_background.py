@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+from typing import Any
 
 import pytest
 from shared_corpus import CORPUS
@@ -26,27 +27,30 @@ from service.tasks import functions
 needs_two_cores = pytest.mark.skipif(sandbox.usable_cores() < 2, reason="in_background runs in place on one core")
 
 
-def _no_children_left() -> bool:
-    try:
-        pid, _ = os.waitpid(-1, os.WNOHANG)
-    except ChildProcessError:
-        return True
-    return pid == 0 and not _live_children()
+@pytest.fixture
+def started(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The pid of every child the sandbox forks during the test."""
+    pids: list[int] = []
+    real_start = sandbox._start
+
+    def recorded(*args: Any, **kwargs: Any) -> tuple[int, int]:
+        pid, read_end = real_start(*args, **kwargs)
+        pids.append(pid)
+        return pid, read_end
+
+    monkeypatch.setattr(sandbox, "_start", recorded)
+    return pids
 
 
-def _live_children() -> list[int]:
-    me = str(os.getpid())
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as handle:
-                    fields = handle.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if fields[1] == me and fields[0] != "Z":
-                found.append(int(entry))
-    return found
+def _all_reaped(pids: list[int]) -> bool:
+    """Every one of ``pids`` has ended and been waited for (no zombie, nothing running)."""
+    for pid in pids:
+        try:
+            os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:  # reaped already: what we want
+            continue
+        return False
+    return bool(pids)
 
 
 def _pid_and_sum(values: list[int]) -> tuple[int, int]:
@@ -67,13 +71,12 @@ def _sleep(seconds: float) -> str:
 
 
 @needs_two_cores
-def test_the_work_runs_in_another_process_and_its_value_comes_back() -> None:
-    before = set(_live_children())
+def test_the_work_runs_in_another_process_and_its_value_comes_back(started: list[int]) -> None:
     pending = in_background(_pid_and_sum, list(range(1000)))
     pid, total = pending.result()
-    assert total == sum(range(1000)) and pid != os.getpid()
+    assert total == sum(range(1000)) and started == [pid] != [os.getpid()]
     assert pending.result() == (pid, total)  # asked again: the same value, no second wait
-    assert set(_live_children()) <= before
+    assert _all_reaped(started)
 
 
 @needs_two_cores
@@ -85,31 +88,33 @@ def test_an_error_of_the_work_is_raised_with_its_class_message_and_field() -> No
 
 
 @needs_two_cores
-def test_a_crash_becomes_a_sandbox_error_and_no_child_is_left() -> None:
+def test_a_crash_becomes_a_sandbox_error_and_no_child_is_left(started: list[int]) -> None:
     pending = in_background(_crash, what="the crash test")
     with pytest.raises(SandboxError, match="the crash test crashed on this file .SIGSEGV."):
         pending.result()
-    assert _no_children_left()
+    assert _all_reaped(started)
 
 
 @needs_two_cores
-def test_the_time_limit_counts_from_the_start_and_a_finished_result_is_read_even_when_asked_late() -> None:
+def test_the_time_limit_counts_from_the_start_and_a_finished_result_is_read_even_when_asked_late(
+    started: list[int],
+) -> None:
     late = in_background(_sleep, 0.0, time_limit=0.5)
     time.sleep(1.0)  # the child finished long before its limit; the caller asks after it
     assert late.result() == "slept"
     slow = in_background(_sleep, 30.0, what="the slow work", time_limit=0.5)
-    started = time.monotonic()
+    asked = time.monotonic()
     with pytest.raises(SandboxError, match="the slow work did not finish within 0.5 s"):
         slow.result()
-    assert time.monotonic() - started < 20.0  # killed at its limit, not waited for
-    assert _no_children_left()
+    assert time.monotonic() - asked < 20.0  # killed at its limit, not waited for
+    assert _all_reaped(started)
 
 
 @needs_two_cores
-def test_cancel_kills_and_reaps_the_child() -> None:
+def test_cancel_kills_and_reaps_the_child(started: list[int]) -> None:
     pending = in_background(_sleep, 30.0)
     pending.cancel()
-    assert _no_children_left()
+    assert _all_reaped(started)
     with pytest.raises(SandboxError, match="cancelled"):
         pending.result()
     pending.cancel()  # twice: nothing more to do
@@ -138,20 +143,21 @@ def test_a_conversion_measuring_its_parts_beside_the_mesher_reports_what_the_ste
     forks: list[int] = []
     real_start = sandbox._start
 
-    def counted(*args: object, **kwargs: object) -> tuple[int, int]:
-        forks.append(1)
-        return real_start(*args, **kwargs)  # type: ignore[arg-type]
+    def counted(*args: Any, **kwargs: Any) -> tuple[int, int]:
+        pid, read_end = real_start(*args, **kwargs)
+        forks.append(pid)
+        return pid, read_end
 
     monkeypatch.setattr(sandbox, "_start", counted)
     monkeypatch.setattr(importing, "BACKGROUND_FACES", 1)  # these small files measured beside, as a large one is
     monkeypatch.setattr(sandbox, "_IN_CHILD", True)  # as in the conversion's one sandbox child
     imported, exported = functions.read_mesh_write(data, "step", "part", "glb", options, None)
-    assert forks == [1]  # the measuring child; the rest ran in place
+    assert len(forks) == 1  # the measuring child; the rest ran in place
     assert model_digest(imported.model) == model_digest(expected_import.model)
     assert imported.report == expected_import.report
     assert exported.report == expected_export.report
     assert exported.data == expected_export.data
-    assert _no_children_left()
+    assert _all_reaped(forks)
 
 
 def _soft_limit() -> int:
