@@ -29,9 +29,14 @@ from typing import Any
 import numpy as np
 
 from bench.common import best_time, table
+from service.exchange.scene import MeshScene
 
 TOLERANCE = 0.05
-WRITTEN = ("glb", "3mf", "obj", "ply", "stl")
+#: (row name, format, ASCII): every writer and reader of the mesh formats.
+CASES = (("glb", "glb", False), ("3mf", "3mf", False), ("obj", "obj", False), ("ply", "ply", False),
+         ("ply ascii", "ply", True), ("stl", "stl", False), ("stl ascii", "stl", True))
+#: The large document: a grid torus mesh part (TORUS_GRID quads, two triangles each) placed three times.
+TORUS_GRID = (240, 120)
 
 
 def as1_document():  # type: ignore[no-untyped-def]
@@ -122,50 +127,214 @@ def occ_glb(path: Path, directory: str) -> bytes:
     return Path(out).read_bytes()
 
 
-def main() -> None:
+def torus_document():  # type: ignore[no-untyped-def]
+    """A large document: one grid torus mesh (R = 50, r = 15 mm) placed three times in three colours."""
+    from service.model import Model, Node, Part, make_mesh
+
+    rows, columns = TORUS_GRID
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, rows, endpoint=False),
+                       np.linspace(0, 2 * np.pi, columns, endpoint=False), indexing="ij")
+    vertices = np.stack(((50 + 15 * np.cos(v)) * np.cos(u), (50 + 15 * np.cos(v)) * np.sin(u), 15 * np.sin(v)),
+                        axis=-1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(rows), np.arange(columns), indexing="ij")
+    a, b = i * columns + j, ((i + 1) % rows) * columns + j
+    c, d = ((i + 1) % rows) * columns + (j + 1) % columns, i * columns + (j + 1) % columns
+    triangles = np.concatenate((np.stack((a, b, c), -1).reshape(-1, 3), np.stack((a, c, d), -1).reshape(-1, 3)))
+    part = Part("p0", "torus", mesh=make_mesh(vertices, triangles))
+    colors = ((0.8, 0.1, 0.1), (0.1, 0.7, 0.2), (0.2, 0.3, 0.9))
+    nodes = [Node("n0", "tori", children=("n1", "n2", "n3"))]
+    for k, color in enumerate(colors):
+        matrix = np.eye(4)
+        matrix[0, 3] = 150.0 * k
+        nodes.append(Node(f"n{k + 1}", f"torus_{k + 1}", matrix, color, part="p0"))
+    return Model("tori", (part,), tuple(nodes), "n0")
+
+
+def scene_of(model) -> MeshScene:  # type: ignore[no-untyped-def]
+    from service.exchange import ExportOptions, mesh_parts
+    from service.exchange.exporting import place_meshes
+
+    parts = mesh_parts(model, ExportOptions(tolerance=TOLERANCE))
+    return MeshScene(model, parts.meshes, place_meshes(model, parts))
+
+
+def flat_trimesh(scene: MeshScene) -> Any:
+    """``scene.flat`` as a fresh trimesh.Trimesh (vertex normals, and vertex colours as our PLY writes them)."""
     import trimesh
 
-    from service.exchange import ExportOptions, mesh_parts, registry
-    from service.exchange.exporting import place_meshes
-    from service.exchange.formats import FORMATS
-    from service.exchange.importing import _read_mesh, _read_mesh_tree, tree_model
-    from service.exchange.scene import MeshScene, SceneRead
+    from service.exchange.ply import vertex_colors
 
-    model, path = as1_document()
-    options = ExportOptions(tolerance=TOLERANCE)
-    parts = mesh_parts(model, options)
-    scene = MeshScene(model, parts.meshes, place_meshes(model, parts))
+    return trimesh.Trimesh(scene.flat.vertices, scene.flat.triangles, vertex_normals=scene.flat.normals,
+                           vertex_colors=vertex_colors(scene), process=False)
+
+
+def trimesh_write(name: str, peer: Any, scene: MeshScene) -> bytes:
+    """trimesh's writer of row ``name``: the Scene's export for the formats with a tree, the exchange
+    module's function of a fresh flat Trimesh (its normals not cached yet) for PLY and STL."""
+    from trimesh.exchange import ply, stl
+
+    if name in ("glb", "3mf", "obj"):
+        data = peer.export(file_type=name)
+        return data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    flat = flat_trimesh(scene)
+    if name.startswith("ply"):
+        return ply.export_ply(flat, encoding="ascii" if name.endswith("ascii") else "binary")
+    return stl.export_stl_ascii(flat).encode("ascii") if name.endswith("ascii") else stl.export_stl(flat)
+
+
+def ours_read(data: bytes, fmt: str) -> Any:
+    """Our reader of ``fmt`` as the import's sandbox runs it: the tree for GLB, 3MF and OBJ, else the triangles."""
+    from service.exchange import registry
+
+    handler = registry.handler(fmt)
+    if handler.read_scene is not None:
+        found = handler.read_scene(data)
+        if found is not None:
+            return found
+    assert handler.read is not None
+    return handler.read(data)
+
+
+def trimesh_read(data: bytes, fmt: str) -> Any:
+    import trimesh
+
+    tree = fmt in ("glb", "3mf", "obj")
+    return trimesh.load(io.BytesIO(data), file_type=fmt, force="scene" if tree else "mesh", process=False)
+
+
+def speed_table(label: str, scene: MeshScene, repeat: int) -> None:
+    """Writers and readers of every case, ours and trimesh's in turn; the fastest of ``repeat`` runs."""
+    from service.exchange import ExportOptions, registry
+
     peer = trimesh_scene(scene)
-    print(f"as1: {len(model.nodes)} nodes, {sum(1 for _ in model.instances())} instances, {len(model.parts)} parts, "
-          f"{scene.flat.triangles.shape[0]} placed triangles")
+    print(f"\n{label}: {len(scene.model.nodes)} nodes, {len(scene.placed())} instances, {len(scene.model.parts)} "
+          f"parts, {scene.flat.triangles.shape[0]} placed triangles (best of {repeat}; ratio = trimesh / ours)")
     rows = []
-    for fmt in WRITTEN:
-        handler = registry.handler(fmt)
-        assert handler.write is not None
-        ours_data = handler.write(scene, options).data
-        theirs_data = peer.export(file_type=fmt)
-        ours_write = best_time(lambda h=handler: h.write(scene, options), repeat=5, budget=20.0)
-        theirs_write = best_time(lambda f=fmt: peer.export(file_type=f), repeat=5, budget=20.0)
-
-        def ours_read(data: bytes = ours_data, name: str = fmt) -> None:
-            if registry.handler(name).read_scene is not None:
-                found = _read_mesh_tree(data, name)
-                if isinstance(found, SceneRead):
-                    tree_model(found, FORMATS[name], None)
-                    return
-            _read_mesh(data, name)
-
-        ours_read_time = best_time(ours_read, repeat=5, budget=20.0)
-        theirs_read = best_time(lambda d=ours_data, f=fmt: trimesh.load(io.BytesIO(d), file_type=f, force="scene"),
-                                repeat=5, budget=20.0)
-        rows.append((fmt, f"{ours_write * 1e3:.1f}", f"{theirs_write * 1e3:.1f}", f"{theirs_write / ours_write:.2f}",
-                     f"{ours_read_time * 1e3:.1f}", f"{theirs_read * 1e3:.1f}", f"{theirs_read / ours_read_time:.2f}",
+    for name, fmt, ascii in CASES:
+        options = ExportOptions(tolerance=TOLERANCE, ascii=ascii)
+        write = registry.handler(fmt).write
+        assert write is not None
+        ours_data, theirs_data = write(scene, options).data, trimesh_write(name, peer, scene)
+        ours_w = best_time(lambda w=write, o=options: w(scene, o), repeat=repeat, budget=30.0)
+        theirs_w = best_time(lambda n=name: trimesh_write(n, peer, scene), repeat=repeat, budget=30.0)
+        ours_r = best_time(lambda d=ours_data, f=fmt: ours_read(d, f), repeat=repeat, budget=30.0)
+        theirs_r = best_time(lambda d=ours_data, f=fmt: trimesh_read(d, f), repeat=repeat, budget=30.0)
+        rows.append((name, f"{ours_w * 1e3:.1f}", f"{theirs_w * 1e3:.1f}", f"{theirs_w / ours_w:.2f}",
+                     f"{ours_r * 1e3:.1f}", f"{theirs_r * 1e3:.1f}", f"{theirs_r / ours_r:.2f}",
                      f"{len(ours_data)}", f"{len(theirs_data)}"))
     table(rows, ("format", "write ms", "trimesh ms", "ratio", "read ms", "trimesh ms", "ratio", "bytes",
                  "trimesh bytes"))
+
+
+def _3mf_counts(data: bytes) -> dict[str, int]:
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        name = next(n for n in archive.namelist() if n.endswith(".model"))
+        text = archive.read(name).decode("utf-8")
+    return {tag: len(re.findall(rf"<(?:\w+:)?{tag}[\s>/]", text))
+            for tag in ("object", "component", "item", "basematerials", "colorgroup")}
+
+
+def feature_table(scene: MeshScene) -> None:
+    """What each format must carry of the document, in our output and in trimesh's (written from the same
+    scene), and what trimesh's reader gets back from our file."""
+    import pygltflib
+    import trimesh
+    from trimesh.exchange.obj import export_obj
+
+    from service.exchange import ExportOptions, registry
+
+    model = scene.model
+    peer = trimesh_scene(scene)
+    colors = {c for c in (i.color for i in model.instances()) if c is not None}
+    print(f"\nfeatures of {model.name}: {len(model.nodes)} nodes, {len(scene.placed())} instances, "
+          f"{len(model.parts)} parts, {len(colors)} instance colours")
+
+    def ours(fmt: str, ascii: bool = False) -> bytes:
+        write = registry.handler(fmt).write
+        assert write is not None
+        return write(scene, ExportOptions(tolerance=TOLERANCE, ascii=ascii)).data
+
+    def glb_facts(data: bytes) -> str:
+        gltf = pygltflib.GLTF2.load_from_bytes(data)
+        named = sum(1 for n in gltf.nodes if n.name)
+        return f"{named} named nodes, {len(gltf.meshes)} meshes, {len(gltf.materials)} materials"
+
+    rows = [("glb write", "node per instance with names, a mesh per part, a material per colour",
+             glb_facts(ours("glb")), glb_facts(trimesh_write("glb", peer, scene)))]
+    counts = _3mf_counts(ours("3mf"))
+    theirs = _3mf_counts(trimesh_write("3mf", peer, scene))
+    rows.append(("3mf write", "components, build items, colour groups / basematerials",
+                 ", ".join(f"{v} {k}" for k, v in counts.items()), ", ".join(f"{v} {k}" for k, v in theirs.items())))
+    written = registry.handler("obj").write(scene, ExportOptions(tolerance=TOLERANCE))  # type: ignore[misc]
+    text, files = export_obj(peer, return_texture=True, include_normals=True)
+    node_names = {n.name for n in model.nodes}
+
+    def obj_facts(obj: str, mtl: bytes | None) -> str:
+        objects = [line[2:] for line in obj.splitlines() if line.startswith("o ")]
+        usemtl = sum(1 for line in obj.splitlines() if line.startswith("usemtl "))
+        materials = 0 if mtl is None else mtl.count(b"newmtl")
+        return (f"{len(objects)} o ({sum(1 for o in objects if o in node_names)} node names), {usemtl} usemtl, "
+                f"MTL of {materials} materials")
+
+    rows.append(("obj write", "an o per instance named like its node, usemtl per colour, MTL",
+                 obj_facts(written.data.decode(), written.companions.get("mtl")),
+                 obj_facts(text, next((v for k, v in files.items() if k.endswith(".mtl")), None))))
+
+    def ply_facts(data: bytes) -> str:
+        header = data[:data.index(b"end_header")].decode("ascii")
+        return (f"vertex colours: {'property uchar red' in header}, "
+                f"double positions: {'property double x' in header}")
+
+    rows.append(("ply write", "vertex colours, double positions", ply_facts(ours("ply")),
+                 ply_facts(trimesh_write("ply", peer, scene))))
+
+    def solids(data: bytes) -> str:
+        return f"{sum(1 for line in data.splitlines() if line.startswith(b'solid '))} solids"
+
+    rows.append(("stl ascii write", "a solid per instance named like its node", solids(ours("stl", True)),
+                 solids(trimesh_write("stl ascii", peer, scene))))
+    # readers: what trimesh's reader gets out of OUR file, against what our reader keeps
+    loaded = trimesh.load(io.BytesIO(ours("glb")), file_type="glb", force="scene")
+    found = ours_read(ours("glb"), "glb")
+    rows.append(("glb read", "nodes, names, instanced meshes, colours",
+                 f"{len(found.nodes)} nodes, {len(found.parts)} parts",
+                 f"{len(loaded.graph.nodes)} nodes, {len(loaded.geometry)} geometries"))
+    loaded = trimesh.load(io.BytesIO(ours("3mf")), file_type="3mf", force="scene")
+    found = ours_read(ours("3mf"), "3mf")
+    rows.append(("3mf read", "components as nodes, colours",
+                 f"{len(found.nodes)} nodes, {len(found.parts)} parts, "
+                 f"{len({p.color for p in found.parts} | {n.color for n in found.nodes} - {None})} colours",
+                 f"{len(loaded.graph.nodes)} nodes, {len(loaded.geometry)} geometries, "
+                 f"{len({tuple(g.visual.main_color[:3]) for g in loaded.geometry.values()})} colours"))
+    loaded = trimesh.load(io.BytesIO(written.data), file_type="obj", force="scene")
+    found = ours_read(written.data, "obj")
+    rows.append(("obj read", "an o object per part, named",
+                 f"{len(found.parts)} parts ({sum(1 for p in found.parts if p.name in node_names)} node names)",
+                 f"{len(loaded.geometry)} geometries ({sum(1 for g in loaded.geometry if g in node_names)} "
+                 "node names)"))
+    loaded = trimesh.load(io.BytesIO(ours("ply")), file_type="ply", process=False)
+    rows.append(("ply read", "positions and triangles (colours are not imported)", "positions, triangles",
+                 f"positions, triangles, {loaded.visual.kind} colours"))
+    loaded = trimesh.load(io.BytesIO(ours("stl", True)), file_type="stl", force="scene", process=False)
+    rows.append(("stl ascii read", "triangles (solid names are not imported)", "triangles",
+                 f"{len(loaded.geometry)} geometries"))
+    table(rows, ("what", "the document needs", "ours", "trimesh"))
+
+
+def main() -> None:
+    from service.exchange import ExportOptions, registry
+
+    model, path = as1_document()
+    as1 = scene_of(model)
+    speed_table("as1 (0.05 mm)", as1, repeat=7)
+    speed_table("three tori (large)", scene_of(torus_document()), repeat=3)
+    feature_table(as1)
     with tempfile.TemporaryDirectory() as directory:
         theirs = occ_glb(path, directory)
-    ours = registry.handler("glb").write(scene, options).data  # type: ignore[misc]
+    ours = registry.handler("glb").write(as1, ExportOptions(tolerance=TOLERANCE)).data  # type: ignore[misc]
     per_ours, per_theirs = len(ours) / stored_triangles(ours), len(theirs) / stored_triangles(theirs)
     print(f"\nGLB bytes per stored triangle: ours {per_ours:.1f}, RWGltf_CafWriter {per_theirs:.1f}: "
           f"{per_ours / per_theirs:.2f}x (goal <= 1.2x: {'met' if per_ours <= 1.2 * per_theirs else 'MISSED'})")
