@@ -23,6 +23,7 @@ from __future__ import annotations
 import io
 import os
 import tempfile
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -215,10 +216,10 @@ def speed_table(label: str, scene: MeshScene, repeat: int) -> None:
         write = registry.handler(fmt).write
         assert write is not None
         ours_data, theirs_data = write(scene, options).data, trimesh_write(name, peer, scene)
-        ours_w = best_time(lambda w=write, o=options: w(scene, o), repeat=repeat, budget=30.0)
-        theirs_w = best_time(lambda n=name: trimesh_write(n, peer, scene), repeat=repeat, budget=30.0)
-        ours_r = best_time(lambda d=ours_data, f=fmt: ours_read(d, f), repeat=repeat, budget=30.0)
-        theirs_r = best_time(lambda d=ours_data, f=fmt: trimesh_read(d, f), repeat=repeat, budget=30.0)
+        ours_w = best_time(partial(write, scene, options), repeat=repeat, budget=30.0)
+        theirs_w = best_time(partial(trimesh_write, name, peer, scene), repeat=repeat, budget=30.0)
+        ours_r = best_time(partial(ours_read, ours_data, fmt), repeat=repeat, budget=30.0)
+        theirs_r = best_time(partial(trimesh_read, ours_data, fmt), repeat=repeat, budget=30.0)
         rows.append((name, f"{ours_w * 1e3:.1f}", f"{theirs_w * 1e3:.1f}", f"{theirs_w / ours_w:.2f}",
                      f"{ours_r * 1e3:.1f}", f"{theirs_r * 1e3:.1f}", f"{theirs_r / ours_r:.2f}",
                      f"{len(ours_data)}", f"{len(theirs_data)}"))
@@ -297,7 +298,7 @@ def feature_table(scene: MeshScene) -> None:
     rows.append(("stl ascii write", "a solid per instance named like its node", solids(ours("stl", True)),
                  solids(trimesh_write("stl ascii", peer, scene))))
     # readers: what trimesh's reader gets out of OUR file, against what our reader keeps
-    loaded = trimesh.load(io.BytesIO(ours("glb")), file_type="glb", force="scene")
+    loaded: Any = trimesh.load(io.BytesIO(ours("glb")), file_type="glb", force="scene")
     found = ours_read(ours("glb"), "glb")
     rows.append(("glb read", "nodes, names, instanced meshes, colours",
                  f"{len(found.nodes)} nodes, {len(found.parts)} parts",
@@ -312,8 +313,8 @@ def feature_table(scene: MeshScene) -> None:
     loaded = trimesh.load(io.BytesIO(written.data), file_type="obj", force="scene")
     found = ours_read(written.data, "obj")
     rows.append(("obj read", "an o object per part, named",
-                 f"{len(found.parts)} parts ({sum(1 for p in found.parts if p.name in node_names)} node names)",
-                 f"{len(loaded.geometry)} geometries ({sum(1 for g in loaded.geometry if g in node_names)} "
+                 f"{len(found.parts)} parts ({sum(p.name in node_names for p in found.parts)} node names)",
+                 f"{len(loaded.geometry)} geometries ({sum(g in node_names for g in loaded.geometry)} "
                  "node names)"))
     loaded = trimesh.load(io.BytesIO(ours("ply")), file_type="ply", process=False)
     rows.append(("ply read", "positions and triangles (colours are not imported)", "positions, triangles",
@@ -324,13 +325,58 @@ def feature_table(scene: MeshScene) -> None:
     table(rows, ("what", "the document needs", "ours", "trimesh"))
 
 
+#: The peak of memory traced (Python objects and NumPy arrays, ``tracemalloc``) while a child process reads a
+#: file (ours or trimesh's reader, warmed up on another file first), in bytes; the file's bytes are not counted.
+_MEMORY_CHILD = """
+import sys, tracemalloc
+from bench.bench_mesh_formats import ours_read, trimesh_read
+reader = ours_read if sys.argv[1] == "ours" else trimesh_read
+reader(open(sys.argv[2], "rb").read(), sys.argv[4])
+data = open(sys.argv[3], "rb").read()
+tracemalloc.start()
+reader(data, sys.argv[4])
+print(tracemalloc.get_traced_memory()[1])
+"""
+
+
+def memory_table(scene: MeshScene, small: MeshScene) -> None:
+    """Peak memory of each reader (traced, a fresh process each, warmed up on the small document's file) reading
+    the large document's file: its result and what it holds on the way."""
+    import subprocess
+    import sys
+
+    from service.exchange import ExportOptions, registry
+
+    rows = []
+    with tempfile.TemporaryDirectory() as name:
+        for row, fmt, ascii in CASES:
+            options = ExportOptions(tolerance=TOLERANCE, ascii=ascii)
+            write = registry.handler(fmt).write
+            assert write is not None
+            paths = [Path(name) / f"warm.{fmt}", Path(name) / f"large.{fmt}"]
+            paths[0].write_bytes(write(small, options).data)
+            paths[1].write_bytes(write(scene, options).data)
+            growth = []
+            for reader in ("ours", "trimesh"):
+                done = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, reader, *map(str, paths), fmt],
+                                      capture_output=True, text=True, check=True,
+                                      cwd=Path(__file__).resolve().parents[1])
+                growth.append(int(done.stdout.split()[-1]))
+            rows.append((row, f"{paths[1].stat().st_size / 1024**2:.1f}", f"{growth[0] / 1024**2:.0f}",
+                         f"{growth[1] / 1024**2:.0f}", f"{growth[1] / max(growth[0], 1):.2f}"))
+    print("\npeak traced memory reading the large document's file (MB; fresh processes; ratio = trimesh / ours)")
+    table(rows, ("format", "file MB", "ours MB", "trimesh MB", "ratio"))
+
+
 def main() -> None:
     from service.exchange import ExportOptions, registry
 
     model, path = as1_document()
     as1 = scene_of(model)
     speed_table("as1 (0.05 mm)", as1, repeat=7)
-    speed_table("three tori (large)", scene_of(torus_document()), repeat=3)
+    tori = scene_of(torus_document())
+    speed_table("three tori (large)", tori, repeat=3)
+    memory_table(tori, as1)
     feature_table(as1)
     with tempfile.TemporaryDirectory() as directory:
         theirs = occ_glb(path, directory)
