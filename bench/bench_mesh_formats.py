@@ -1,21 +1,70 @@
-"""Mesh formats with the document's structure: our writers and readers against trimesh's, side by side.
+"""Mesh formats with the document's structure: every writer and reader of ours against trimesh's, side by side.
 
-The document is the CAx-IF ``as1`` assembly of the shared corpus (28 nodes,
-18 instances of 5 parts, 5 colours), read by OpenCascade's XCAF
+Two documents: the CAx-IF ``as1`` assembly of the shared corpus (28 nodes, 18
+instances of 5 parts, 5 colours), read by OpenCascade's XCAF
 (``service.occ.xcaf``) and meshed once per part (``service.exchange.mesh_parts``,
-0.05 mm). Each format is then written from the same part meshes:
+0.05 mm: 3,712 placed triangles), and a large one (:func:`torus_document`: a
+57,600-triangle grid torus placed three times in three colours, 172,800 placed
+triangles). Each case of :data:`CASES` (GLB, 3MF, OBJ, PLY binary and ASCII,
+STL binary and ASCII) is written from the same part meshes:
 
-- ours: the format's ``write_file`` of a :class:`service.exchange.scene.MeshScene`;
-- trimesh: a ``trimesh.Scene`` holding the same node graph (one geometry per
-  part, instanced, named nodes with their transforms, a PBR material per
-  colour), exported with ``Scene.export(file_type=...)``.
+- ours: the format's registered writer (``registry.handler(fmt).write``) of a
+  :class:`service.exchange.scene.MeshScene`;
+- trimesh: for GLB, 3MF and OBJ a ``trimesh.Scene`` holding the same node graph
+  (one geometry per part and colour, instanced, named nodes with their transforms,
+  a PBR material per colour) exported with ``Scene.export``; for PLY and STL
+  ``trimesh.exchange.ply.export_ply`` / ``stl.export_stl(_ascii)`` of a fresh flat
+  ``Trimesh`` (every instance placed, vertex normals, our PLY's vertex colours);
 
-and read back (ours: ``import_model`` without the sandbox fork, i.e. the
-format's reader, welding and the document; trimesh: ``trimesh.load(...,
-force="scene")``). ``ratio`` is trimesh's time / ours (above 1: we are
-faster); the sizes are printed too. The GLB's bytes per stored triangle are
-compared with OpenCascade's ``RWGltf_CafWriter`` on the same assembly meshed
-by BRepMesh at the same tolerance (the issue's 1.2x bound).
+and our file is read back by both (ours: the registered ``read_scene``, else
+``read``, as the import's sandbox runs them, welding excluded; trimesh:
+``trimesh.load(..., process=False)``). ``ratio`` is trimesh's time / ours (above 1:
+we are faster), the fastest of several runs; the sizes are printed too. Then the
+peak traced memory (``tracemalloc``) of each reader on the large document's files,
+a table of what each format must carry of the document in our output and in
+trimesh's, and the GLB's bytes per stored triangle against OpenCascade's
+``RWGltf_CafWriter`` (the issue's 1.2x bound). ``bench/bench_trimesh_hostile.py``
+gives trimesh's readers the files our hostile tests refuse.
+
+Verdicts (issue 13: a piece stays ours only where trimesh is more than 1.5x
+slower or misses a feature we need). Ratios trimesh / ours from three runs on the
+shared 2-core machine (load 4-5, other helpers running: ranges, not points),
+as1 | tori; trimesh 5.2.5:
+
+============  ===========================  ==============================================================
+piece         ratio (as1 | tori)           verdict
+============  ===========================  ==============================================================
+GLB write     0.39-0.42 | 3.4-5.7          ours: 3.4x+ slower on the large document; a vertex buffer per
+                                           (part, colour) is 1.32x our bytes
+GLB read      0.88-0.95 | 3.3-9.7          ours: slower on the large file, and it reads coordinates that
+                                           are not in the upload (negative accessor index), NaN matrices
+3MF write     1.26-2.12 | 0.78-1.09        ours: trimesh writes no colours (no basematerials/colorgroup)
+3MF read      0.86-1.30 | 0.35-0.59        ours: trimesh keeps indices -1 / past the vertices, NaN
+                                           transforms, lets a zip bomb grow memory by 309 MB, and reads
+                                           1 of 5 colours and 19 of 28 nodes. Ours is 2-3x slower on the
+                                           large file: to do
+OBJ write     0.72-0.75 | 0.54-1.06        ours: trimesh names objects after their (unique) geometry,
+                                           so as1's six ``bolt_1`` cannot be written; one material per
+                                           object (no ``usemtl`` groups for face colours); 8 decimals
+OBJ read      0.59-0.61 | 0.36-0.71        ours: index 0 silently reads the last vertex, infinite
+                                           coordinates accepted, no triangle budget, 2.4x peak memory,
+                                           objects regrouped by material (5 geometries for 18 objects)
+PLY write     1.68-1.76 | 1.44-1.61        ours: float32 positions (ours exact doubles)
+PLY ascii     1.26-1.38 | 1.28-2.91        ours: float32 positions
+PLY read      22-26 | 16-25                ours: 16x+ slower
+PLY ascii rd  1.55-2.10 | 1.17-1.69        ours: a negative list count or a list past the end read as a
+                                           triangle
+STL write     2.8-3.1 | 1.85-1.98          ours: 1.85x+ slower
+STL ascii     1.59-1.90 | 0.79-1.34        ours: one solid (we write a solid per instance, named)
+STL read      54-65 | 15-21                ours: 15x+ slower; a count that disagrees with the size reads
+                                           as an empty mesh
+STL ascii rd  1.55-1.61 | 0.87-1.16        ours: 4.1x peak memory (191 MB for a 46 MB file: the whole
+                                           text split at once; ours parses 8 MB pieces)
+============  ===========================  ==============================================================
+
+``tests/test_trimesh_canaries.py`` holds each missing feature as an
+``xfail(strict=True)`` canary, so a trimesh that gains it fails the suite and
+the verdict is revisited.
 """
 
 from __future__ import annotations
