@@ -367,6 +367,9 @@ THREEMF_FORGERIES = {
     "no vertices": (model_xml('<object id="1"><mesh><triangles><triangle v1="0" v2="1" v3="2"/></triangles>'
                               '</mesh></object>'), "refers to vertex"),
     "vertex without y": (model_xml(one_object(' y="1"', "")), "not a number"),
+    "coordinate of two numbers": (model_xml(one_object('x="1"', 'x="1 2"')), "not a number"),
+    "empty coordinate": (model_xml(one_object('x="1"', 'x=""')), "not a number"),
+    "index of two numbers": (model_xml(one_object('v3="2"', 'v3="2 1"')), "not a number"),
     "NaN transform": (model_xml(one_object(), '<item objectid="1" transform="nan 0 0 0 1 0 0 0 1 0 0 0"/>'), "finite"),
     "short transform": (model_xml(one_object(), '<item objectid="1" transform="1 0 0"/>'), "12"),
     "duplicate ids": (model_xml(one_object() + one_object()), "two objects"),
@@ -382,6 +385,26 @@ THREEMF_FORGERIES = {
 def test_forged_3mf_models_are_refused(case):
     xml, word = case
     assert word in refused(package(xml), "3mf").message
+
+
+@settings(max_examples=100)
+@given(st.lists(st.tuples(st.floats(-1e300, 1e300),  # ".3e" of the largest float would round to inf
+                          st.sampled_from(["{!r}", " {!r} ", "{:.3e}", "{:+.17g}", "\t{!r}\n"])),
+                min_size=9, max_size=9))
+def test_3mf_coordinates_read_as_python_parses_them(written):
+    """Coordinates in any decimal form (repr, exponent, a sign, whitespace around them) read as Python's float
+    reads each attribute (the oracle), in millimetres, whatever the reader's way of parsing them."""
+    texts = [form.format(value) for value, form in written]
+    vertices = "".join(f'<vertex x="{texts[3 * k]}" y="{texts[3 * k + 1]}" z="{texts[3 * k + 2]}"/>' for k in range(3))
+    xml = model_xml(f'<object id="1"><mesh><vertices>{vertices}</vertices><triangles>'
+                    '<triangle v1="0" v2="1" v3="2"/></triangles></mesh></object>')
+    from service.exchange.threemf import read
+
+    got, triangles = read(package(xml))
+    # XML normalizes a tab or newline in an attribute to a space
+    expected = np.array([float(t.replace("\t", " ").replace("\n", " ")) for t in texts]).reshape(3, 3)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(triangles, [[0, 1, 2]])
 
 
 def test_3mf_archive_entries_and_directory_are_bounded():

@@ -323,15 +323,24 @@ def _transform(text: str | None, what: str) -> NDArray[np.float64]:
     return matrix
 
 
-def _numbers(elements: list[Any], names: tuple[str, ...], dtype: type, what: str) -> NDArray[Any]:
-    """``(len(elements), len(names))`` array of each element's attributes ``names``: finite floats, or
-    integers in [0, 2**31) for triangle vertex indices."""
+def _numbers(parent: Any, tag: str, names: tuple[str, str, str], dtype: type, what: str) -> NDArray[Any]:
+    """``(n, 3)`` array of the attributes ``names`` of the ``n`` elements ``tag`` under ``parent`` (None: none):
+    finite floats, or integers in [0, 2**31) for triangle vertex indices.
+
+    Each attribute is parsed as Python's ``float`` parses it, in one NumPy call over the
+    attributes' text split at whitespace; an attribute that is absent, empty or holds
+    whitespace changes the count of numbers and is refused like one that is not a number.
+    """
+    first, second, third = names
+    rows = [] if parent is None else [f"{e.get(first)} {e.get(second)} {e.get(third)}" for e in parent.iter(tag)]
+    tokens = " ".join(rows).split()
     try:
-        values = np.array([[float(e.get(n)) for n in names] for e in elements], dtype=np.float64)
-    except (TypeError, ValueError):
+        if len(tokens) != 3 * len(rows):
+            raise ValueError(what)
+        values = np.array(tokens, dtype=np.float64).reshape(-1, 3)
+    except ValueError:
         raise ExchangeError(f"a 3MF {what} lacks one of {', '.join(names)} or has one that is not a number",
                             "file") from None
-    values = values.reshape(-1, len(names))
     if not np.all(np.isfinite(values)):
         raise ExchangeError(f"a 3MF {what} has a non-finite number", "file")
     if dtype is np.float64:
@@ -373,10 +382,8 @@ def _build(root: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """An object's vertices and triangles, read once however often the object is placed."""
         if object_id not in meshes:
             node, faces = mesh.find(q + "vertices"), mesh.find(q + "triangles")
-            points = _numbers([] if node is None else list(node.iter(q + "vertex")), ("x", "y", "z"),
-                              np.float64, "vertex")
-            tris = _numbers([] if faces is None else list(faces.iter(q + "triangle")), ("v1", "v2", "v3"),
-                            np.int64, "triangle")
+            points = _numbers(node, q + "vertex", ("x", "y", "z"), np.float64, "vertex")
+            tris = _numbers(faces, q + "triangle", ("v1", "v2", "v3"), np.int64, "triangle")
             if tris.size and tris.max() >= points.shape[0]:
                 raise ExchangeError(f"a 3MF triangle refers to vertex {int(tris.max())}, object {object_id[:40]!r} "
                                     f"has {points.shape[0]}", "file")
@@ -478,10 +485,8 @@ def read_scene(data: bytes) -> SceneRead | None:
         if object_id not in part_of:
             mesh = obj.find(q + "mesh")
             vertex_node, triangle_node = mesh.find(q + "vertices"), mesh.find(q + "triangles")
-            points = _numbers([] if vertex_node is None else list(vertex_node.iter(q + "vertex")), ("x", "y", "z"),
-                              np.float64, "vertex")
-            elements = [] if triangle_node is None else list(triangle_node.iter(q + "triangle"))
-            tris = _numbers(elements, ("v1", "v2", "v3"), np.int64, "triangle")
+            points = _numbers(vertex_node, q + "vertex", ("x", "y", "z"), np.float64, "vertex")
+            tris = _numbers(triangle_node, q + "triangle", ("v1", "v2", "v3"), np.int64, "triangle")
             if tris.size and tris.max() >= points.shape[0]:
                 raise ExchangeError(f"a 3MF triangle refers to vertex {int(tris.max())}, object "
                                     f"{object_id[:40]!r} has {points.shape[0]}", "file")
@@ -489,7 +494,8 @@ def read_scene(data: bytes) -> SceneRead | None:
                 return None
             color = colors.get((str(obj.get("pid")), _index(obj.get("pindex"))))
             if color is None:
-                shown = [colors.get((str(t.get("pid", obj.get("pid"))), _index(t.get("p1")))) for t in elements]
+                shown = [colors.get((str(t.get("pid", obj.get("pid"))), _index(t.get("p1"))))
+                         for t in triangle_node.iter(q + "triangle")]
                 counted = [c for c in shown if c is not None]
                 color = max(set(counted), key=counted.count) if counted else None
             name = obj.get("name")
