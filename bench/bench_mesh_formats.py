@@ -29,36 +29,37 @@ gives trimesh's readers the files our hostile tests refuse.
 Verdicts (issue 13: a piece stays ours only where trimesh is more than 1.5x
 slower or misses a feature we need). Ratios trimesh / ours from three runs on the
 shared 2-core machine (load 4-5, other helpers running: ranges, not points),
-as1 | tori; trimesh 5.2.5:
+as1 | tori; trimesh 5.2.5; four runs:
 
 ============  ===========================  ==============================================================
 piece         ratio (as1 | tori)           verdict
 ============  ===========================  ==============================================================
-GLB write     0.39-0.42 | 3.4-5.7          ours: 3.4x+ slower on the large document; a vertex buffer per
+GLB write     0.34-0.42 | 2.7-5.7          ours: 2.7x+ slower on the large document; a vertex buffer per
                                            (part, colour) is 1.32x our bytes
-GLB read      0.88-0.95 | 3.3-9.7          ours: slower on the large file, and it reads coordinates that
+GLB read      0.86-0.95 | 3.3-9.7          ours: slower on the large file, and it reads coordinates that
                                            are not in the upload (negative accessor index), NaN matrices
-3MF write     1.26-2.12 | 0.78-1.09        ours: trimesh writes no colours (no basematerials/colorgroup)
-3MF read      0.86-1.30 | 0.35-0.59        ours: trimesh keeps indices -1 / past the vertices, NaN
-                                           transforms, lets a zip bomb grow memory by 309 MB, and reads
-                                           1 of 5 colours and 19 of 28 nodes. Ours is 2-3x slower on the
-                                           large file: to do
-OBJ write     0.72-0.75 | 0.54-1.06        ours: trimesh names objects after their (unique) geometry,
+3MF write     1.26-2.12 | 0.69-1.09        ours: trimesh writes no colours (no basematerials/colorgroup)
+3MF read      0.86-1.71 | 1.21 (was        ours: trimesh keeps indices -1 / past the vertices, NaN
+              0.35-0.59)                   transforms, lets a zip bomb grow memory by 309 MB, and reads
+                                           1 of 5 colours and 19 of 28 nodes. Ours was 2-3x slower on the
+                                           tori until its numbers were parsed in one NumPy call
+OBJ write     0.72-1.66 | 0.53-1.06        ours: trimesh names objects after their (unique) geometry,
                                            so as1's six ``bolt_1`` cannot be written; one material per
                                            object (no ``usemtl`` groups for face colours); 8 decimals
-OBJ read      0.59-0.61 | 0.36-0.71        ours: index 0 silently reads the last vertex, infinite
+OBJ read      0.35-0.61 | 0.36-0.71        ours: index 0 silently reads the last vertex, infinite
                                            coordinates accepted, no triangle budget, 2.4x peak memory,
-                                           objects regrouped by material (5 geometries for 18 objects)
+                                           objects regrouped by material (5 geometries for 18 objects).
+                                           Ours (a Python loop over lines) is 1.4-2.8x slower: to do
 PLY write     1.68-1.76 | 1.44-1.61        ours: float32 positions (ours exact doubles)
-PLY ascii     1.26-1.38 | 1.28-2.91        ours: float32 positions
-PLY read      22-26 | 16-25                ours: 16x+ slower
-PLY ascii rd  1.55-2.10 | 1.17-1.69        ours: a negative list count or a list past the end read as a
+PLY ascii     1.26-1.38 | 0.98-2.91        ours: float32 positions
+PLY read      22-26 | 10-25                ours: 10x+ slower
+PLY ascii rd  1.55-2.34 | 1.17-1.69        ours: a negative list count or a list past the end read as a
                                            triangle
-STL write     2.8-3.1 | 1.85-1.98          ours: 1.85x+ slower
-STL ascii     1.59-1.90 | 0.79-1.34        ours: one solid (we write a solid per instance, named)
-STL read      54-65 | 15-21                ours: 15x+ slower; a count that disagrees with the size reads
+STL write     2.8-3.2 | 1.85-2.00          ours: 1.85x+ slower
+STL ascii     1.54-1.90 | 0.79-1.96        ours: one solid (we write a solid per instance, named)
+STL read      54-67 | 15-21                ours: 15x+ slower; a count that disagrees with the size reads
                                            as an empty mesh
-STL ascii rd  1.55-1.61 | 0.87-1.16        ours: 4.1x peak memory (191 MB for a 46 MB file: the whole
+STL ascii rd  1.55-1.92 | 0.87-1.29        ours: 4.1x peak memory (191 MB for a 46 MB file: the whole
                                            text split at once; ours parses 8 MB pieces)
 ============  ===========================  ==============================================================
 
