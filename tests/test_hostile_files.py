@@ -503,6 +503,32 @@ def test_obj_reads_every_line_ending_and_relative_indices():
         np.testing.assert_array_equal(corners, square[expected])
 
 
+@pytest.mark.parametrize("ending", [b"\n", b"\r\n", b"\r"], ids=["LF", "CR LF", "CR"])
+def test_obj_read_in_pieces_is_exact(monkeypatch, ending):
+    """OBJ split into lines a few bytes at a time (LINES_CHUNK of 7 here) reads the same vertices, triangles and
+    objects as in one piece, and a bad line is reported with its own number."""
+    from service.exchange import obj
+
+    rng = np.random.default_rng(11)
+    points = rng.normal(size=(30, 3))
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in points.tolist()]
+    lines += ["o first", "f 1 2 3 4", "f -1 -2 -3", "o second", *(f"f {k} {k + 1} {k + 2}" for k in range(5, 28))]
+    data = ending.join(line.encode() for line in lines) + ending
+    whole = obj.read_scene(data)
+    monkeypatch.setattr(obj, "LINES_CHUNK", 7)
+    pieces = obj.read_scene(data)
+    assert whole is not None and pieces is not None
+    assert [p.name for p in pieces.parts] == [p.name for p in whole.parts] == ["first", "second"]
+    for a, b in zip(pieces.parts, whole.parts, strict=True):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.triangles, b.triangles)
+    corners = np.concatenate([p.vertices[p.triangles] for p in pieces.parts])
+    expected = [[0, 1, 2], [0, 2, 3], [29, 28, 27], *([k - 1, k, k + 1] for k in range(5, 28))]
+    np.testing.assert_array_equal(corners, points[np.array(expected)])
+    bad = ending.join([*(line.encode() for line in lines[:30]), b"f 1 2 99"]) + ending
+    assert "OBJ line 31:" in refused(bad, "obj").message
+
+
 OBJ_FORGERIES = {
     "index zero": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",
     "relative index before the first vertex": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 1 2\n",

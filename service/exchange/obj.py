@@ -13,7 +13,6 @@ as a tree (:func:`read_scene`): one part per object, named like it, under a root
 from __future__ import annotations
 
 import io
-import re
 from array import array
 from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING
@@ -36,7 +35,8 @@ if TYPE_CHECKING:
 #: would be split into that many Python objects at once.
 MAX_OBJ_LINE_BYTES = 1024**2
 
-_LINE_END = re.compile(rb"\r\n|\r|\n")
+#: Bytes of OBJ split into lines at a time (see :func:`_lines`).
+LINES_CHUNK = 8 * 1024**2
 
 
 #: The ``mtllib`` line the writer puts first; :func:`with_material_library` names the file it refers to.
@@ -102,12 +102,17 @@ def with_material_library(data: bytes, library: str) -> bytes:
 
 
 def _lines(data: bytes) -> Iterator[bytes]:
-    """The lines of ``data`` one at a time (ended by LF, CR LF or CR), without their ends."""
+    """The lines of ``data`` one at a time (ended by LF, CR LF or CR), without their ends.
+
+    Split ``LINES_CHUNK`` bytes at a time (each piece ends just after an LF, so no CR LF is cut),
+    so the line objects of one piece only exist at once.
+    """
     start = 0
-    for end in _LINE_END.finditer(data):
-        yield data[start:end.start()]
-        start = end.end()
-    yield data[start:]
+    while start < len(data):
+        cut = data.find(b"\n", start + LINES_CHUNK)
+        end = len(data) if cut < 0 else cut + 1
+        yield from data[start:end].splitlines()
+        start = end
 
 
 def read(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -154,34 +159,44 @@ def _parse(data: bytes) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray
     names: list[str | None] = [None]
     current = 0
     has_objects = False
+    triangles_read = 0
     for number, line in enumerate(_lines(data), start=1):
         if len(line) > MAX_OBJ_LINE_BYTES:
             raise ExchangeError(f"OBJ line {number} is longer than {MAX_OBJ_LINE_BYTES} bytes", "file")
         parts = line.split()
         if not parts:
             continue
-        if parts[0] == b"v":
+        keyword = parts[0]
+        if keyword == b"v":
             try:
                 coordinates.extend((float(parts[1]), float(parts[2]), float(parts[3])))
             except (IndexError, ValueError):
                 raise ExchangeError(f"OBJ line {number}: a vertex needs three numbers", "file") from None
-        elif parts[0] == b"f":
+        elif keyword == b"f":
             if len(parts) < 4:
                 raise ExchangeError(f"OBJ line {number}: a face needs at least three vertices", "file")
             n = len(coordinates) // 3
             try:
-                polygon = [int(p.split(b"/")[0]) for p in parts[1:]]
+                polygon = [int(p.split(b"/", 1)[0]) for p in parts[1:]]
             except ValueError:
                 raise ExchangeError(f"OBJ line {number}: face indices must be integers", "file") from None
             # 1-based, or negative: relative to the vertices read so far
             resolved = [c - 1 if c > 0 else n + c for c in polygon]
             if 0 in polygon or min(resolved) < 0 or max(resolved) >= n:
                 raise ExchangeError(f"OBJ line {number}: face index out of range (1..{n})", "file")
-            if len(corners) // 3 + len(resolved) - 2 > MAX_TRIANGLES:
+            if len(resolved) == 3:
+                if triangles_read >= MAX_TRIANGLES:
+                    raise ExchangeError(f"the OBJ file holds more than {MAX_TRIANGLES} triangles", "file")
+                corners.extend(resolved)
+                owners.append(current)
+                triangles_read += 1
+                continue
+            if triangles_read + len(resolved) - 2 > MAX_TRIANGLES:
                 raise ExchangeError(f"the OBJ file holds more than {MAX_TRIANGLES} triangles", "file")
             for k in range(1, len(resolved) - 1):
                 corners.extend((resolved[0], resolved[k], resolved[k + 1]))
                 owners.append(current)
+            triangles_read += len(resolved) - 2
         elif parts[0] == b"o" or (parts[0] == b"g" and not has_objects):
             if parts[0] == b"o" and not has_objects:
                 has_objects = True
