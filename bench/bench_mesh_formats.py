@@ -19,7 +19,7 @@ STL binary and ASCII) is written from the same part meshes:
 and our file is read back by both (ours: the registered ``read_scene``, else
 ``read``, as the import's sandbox runs them, welding excluded; trimesh:
 ``trimesh.load(..., process=False)``). ``ratio`` is trimesh's time / ours (above 1:
-we are faster), the fastest of several runs; the sizes are printed too. Then the
+we are faster), the fastest of several runs in CPU time (:data:`CLOCK`); the sizes are printed too. Then the
 peak traced memory (``tracemalloc``) of each reader on the large document's files,
 a table of what each format must carry of the document in our output and in
 trimesh's, and the GLB's bytes per stored triangle against OpenCascade's
@@ -27,39 +27,40 @@ trimesh's, and the GLB's bytes per stored triangle against OpenCascade's
 gives trimesh's readers the files our hostile tests refuse.
 
 Verdicts (issue 13: a piece stays ours only where trimesh is more than 1.5x
-slower or misses a feature we need). Ratios trimesh / ours from three runs on the
-shared 2-core machine (load 4-5, other helpers running: ranges, not points),
-as1 | tori; trimesh 5.2.5; four runs:
+slower or misses a feature we need). Ratios trimesh / ours in CPU time, as1 |
+tori, the range of two runs (trimesh 5.2.5, the shared 2-core machine at a load of
+5 to 12; four earlier runs in wall time gave the same verdicts with ranges twice as wide):
 
 ============  ===========================  ==============================================================
 piece         ratio (as1 | tori)           verdict
 ============  ===========================  ==============================================================
-GLB write     0.34-0.42 | 2.7-5.7          ours: 2.7x+ slower on the large document; a vertex buffer per
-                                           (part, colour) is 1.32x our bytes
-GLB read      0.86-0.95 | 3.3-9.7          ours: slower on the large file, and it reads coordinates that
-                                           are not in the upload (negative accessor index), NaN matrices
-3MF write     1.26-2.12 | 0.69-1.09        ours: trimesh writes no colours (no basematerials/colorgroup)
-3MF read      0.86-1.71 | 1.21 (was        ours: trimesh keeps indices -1 / past the vertices, NaN
-              0.35-0.59)                   transforms, lets a zip bomb grow memory by 309 MB, and reads
-                                           1 of 5 colours and 19 of 28 nodes. Ours was 2-3x slower on the
-                                           tori until its numbers were parsed in one NumPy call
-OBJ write     0.72-1.66 | 0.53-1.06        ours: trimesh names objects after their (unique) geometry,
+GLB write     0.38-0.41 | 2.9              ours: trimesh 2.9x slower on the large document; its vertex
+                                           buffer per (part, colour) is 1.32x our bytes
+GLB read      0.91-0.96 | 3.8-3.9          ours: trimesh 3.8x slower on the large file, and it reads
+                                           coordinates that are not in the upload (a negative accessor
+                                           index) and NaN matrices
+3MF write     1.26-1.27 | 0.63-0.68        ours: trimesh writes no colours (no basematerials/colorgroup)
+3MF read      0.91-1.02 | 0.97-1.00        ours: trimesh keeps indices -1 / past the vertices, NaN
+                                           transforms, lets a zip bomb grow memory by 309 MB, and reads
+                                           1 of 5 colours and 19 of 28 nodes (ours was 2-3x slower on
+                                           the tori until its numbers were parsed in one NumPy call)
+OBJ write     0.79-0.81 | 0.54-0.55        ours: trimesh names objects after their (unique) geometry,
                                            so as1's six ``bolt_1`` cannot be written; one material per
                                            object (no ``usemtl`` groups for face colours); 8 decimals
-OBJ read      0.35-0.61 | 0.36-0.71        ours: index 0 silently reads the last vertex, infinite
+OBJ read      0.85-0.89 | 0.92-0.93        ours: index 0 silently reads the last vertex, infinite
                                            coordinates accepted, no triangle budget, 2.4x peak memory,
-                                           objects regrouped by material (5 geometries for 18 objects).
-                                           Ours (a Python loop over lines) is 1.4-2.8x slower: to do
-PLY write     1.68-1.76 | 1.44-1.61        ours: float32 positions (ours exact doubles)
-PLY ascii     1.26-1.38 | 0.98-2.91        ours: float32 positions
-PLY read      22-26 | 10-25                ours: 10x+ slower
-PLY ascii rd  1.55-2.34 | 1.17-1.69        ours: a negative list count or a list past the end read as a
-                                           triangle
-STL write     2.8-3.2 | 1.85-2.00          ours: 1.85x+ slower
-STL ascii     1.54-1.90 | 0.79-1.96        ours: one solid (we write a solid per instance, named)
-STL read      54-67 | 15-21                ours: 15x+ slower; a count that disagrees with the size reads
-                                           as an empty mesh
-STL ascii rd  1.55-1.92 | 0.87-1.29        ours: 4.1x peak memory (191 MB for a 46 MB file: the whole
+                                           objects regrouped by material (5 geometries for 18 objects)
+PLY write     1.88-2.15 | 1.39-1.44        ours: float32 positions (ours exact doubles)
+PLY ascii     1.35-1.39 | 1.30-1.33        ours: float32 positions
+PLY read      24 | 9.3-9.8                 ours: trimesh 9x slower or more
+PLY ascii rd  1.71-1.79 | 1.54             ours: trimesh 1.5x slower or more; a negative list count or a
+                                           list past the end reads as a triangle
+STL write     3.2 | 2.1-2.2                ours: trimesh 2.1x slower or more
+STL ascii     1.58-1.64 | 1.65-1.70        ours: trimesh 1.6x slower; one solid (we write a solid per
+                                           instance, named)
+STL read      58-62 | 9.9-11.5             ours: trimesh 9.9x slower or more; a count that disagrees with
+                                           the size reads as an empty mesh
+STL ascii rd  1.71-1.72 | 1.19-1.29        ours: 4.1x peak memory (191 MB for a 46 MB file: the whole
                                            text split at once; ours parses 8 MB pieces)
 ============  ===========================  ==============================================================
 
@@ -73,6 +74,7 @@ from __future__ import annotations
 import io
 import os
 import tempfile
+import time
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -83,6 +85,9 @@ from bench.common import best_time, table
 from service.exchange.scene import MeshScene
 
 TOLERANCE = 0.05
+#: Readers and writers are timed in this process's CPU seconds: both sides are single-threaded, and the
+#: shared machine's load (5 to 12 here) doubles wall times from one run to the next.
+CLOCK = time.process_time
 #: (row name, format, ASCII): every writer and reader of the mesh formats.
 CASES = (("glb", "glb", False), ("3mf", "3mf", False), ("obj", "obj", False), ("ply", "ply", False),
          ("ply ascii", "ply", True), ("stl", "stl", False), ("stl ascii", "stl", True))
@@ -259,17 +264,17 @@ def speed_table(label: str, scene: MeshScene, repeat: int) -> None:
 
     peer = trimesh_scene(scene)
     print(f"\n{label}: {len(scene.model.nodes)} nodes, {len(scene.placed())} instances, {len(scene.model.parts)} "
-          f"parts, {scene.flat.triangles.shape[0]} placed triangles (best of {repeat}; ratio = trimesh / ours)")
+          f"parts, {scene.flat.triangles.shape[0]} placed triangles (best of {repeat}, CPU ms; ratio = trimesh / ours)")
     rows = []
     for name, fmt, ascii in CASES:
         options = ExportOptions(tolerance=TOLERANCE, ascii=ascii)
         write = registry.handler(fmt).write
         assert write is not None
         ours_data, theirs_data = write(scene, options).data, trimesh_write(name, peer, scene)
-        ours_w = best_time(partial(write, scene, options), repeat=repeat, budget=30.0)
-        theirs_w = best_time(partial(trimesh_write, name, peer, scene), repeat=repeat, budget=30.0)
-        ours_r = best_time(partial(ours_read, ours_data, fmt), repeat=repeat, budget=30.0)
-        theirs_r = best_time(partial(trimesh_read, ours_data, fmt), repeat=repeat, budget=30.0)
+        ours_w = best_time(partial(write, scene, options), repeat=repeat, budget=30.0, clock=CLOCK)
+        theirs_w = best_time(partial(trimesh_write, name, peer, scene), repeat=repeat, budget=30.0, clock=CLOCK)
+        ours_r = best_time(partial(ours_read, ours_data, fmt), repeat=repeat, budget=30.0, clock=CLOCK)
+        theirs_r = best_time(partial(trimesh_read, ours_data, fmt), repeat=repeat, budget=30.0, clock=CLOCK)
         rows.append((name, f"{ours_w * 1e3:.1f}", f"{theirs_w * 1e3:.1f}", f"{theirs_w / ours_w:.2f}",
                      f"{ours_r * 1e3:.1f}", f"{theirs_r * 1e3:.1f}", f"{theirs_r / ours_r:.2f}",
                      f"{len(ours_data)}", f"{len(theirs_data)}"))

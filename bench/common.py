@@ -7,14 +7,19 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 
-def best_time(function: Callable[[], Any], repeat: int = 5, budget: float = 20.0) -> float:
-    """The fastest of ``repeat`` runs in seconds (stops early after ``budget`` seconds)."""
+def best_time(function: Callable[[], Any], repeat: int = 5, budget: float = 20.0,
+              clock: Callable[[], float] = time.perf_counter) -> float:
+    """The fastest of ``repeat`` runs in seconds of ``clock`` (stops early after ``budget`` wall seconds).
+
+    ``clock=time.process_time`` times the CPU this process spends: for single-threaded work it
+    barely moves when other processes load the machine, where wall time can double.
+    """
     best = float("inf")
     start = time.perf_counter()
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         function()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
         if time.perf_counter() - start > budget:
             break
     return best
