@@ -367,6 +367,9 @@ THREEMF_FORGERIES = {
     "no vertices": (model_xml('<object id="1"><mesh><triangles><triangle v1="0" v2="1" v3="2"/></triangles>'
                               '</mesh></object>'), "refers to vertex"),
     "vertex without y": (model_xml(one_object(' y="1"', "")), "not a number"),
+    "coordinate of two numbers": (model_xml(one_object('x="1"', 'x="1 2"')), "not a number"),
+    "empty coordinate": (model_xml(one_object('x="1"', 'x=""')), "not a number"),
+    "index of two numbers": (model_xml(one_object('v3="2"', 'v3="2 1"')), "not a number"),
     "NaN transform": (model_xml(one_object(), '<item objectid="1" transform="nan 0 0 0 1 0 0 0 1 0 0 0"/>'), "finite"),
     "short transform": (model_xml(one_object(), '<item objectid="1" transform="1 0 0"/>'), "12"),
     "duplicate ids": (model_xml(one_object() + one_object()), "two objects"),
@@ -382,6 +385,26 @@ THREEMF_FORGERIES = {
 def test_forged_3mf_models_are_refused(case):
     xml, word = case
     assert word in refused(package(xml), "3mf").message
+
+
+@settings(max_examples=100)
+@given(st.lists(st.tuples(st.floats(-1e300, 1e300),  # ".3e" of the largest float would round to inf
+                          st.sampled_from(["{!r}", " {!r} ", "{:.3e}", "{:+.17g}", "\t{!r}\n"])),
+                min_size=9, max_size=9))
+def test_3mf_coordinates_read_as_python_parses_them(written):
+    """Coordinates in any decimal form (repr, exponent, a sign, whitespace around them) read as Python's float
+    reads each attribute (the oracle), in millimetres, whatever the reader's way of parsing them."""
+    texts = [form.format(value) for value, form in written]
+    vertices = "".join(f'<vertex x="{texts[3 * k]}" y="{texts[3 * k + 1]}" z="{texts[3 * k + 2]}"/>' for k in range(3))
+    xml = model_xml(f'<object id="1"><mesh><vertices>{vertices}</vertices><triangles>'
+                    '<triangle v1="0" v2="1" v3="2"/></triangles></mesh></object>')
+    from service.exchange.threemf import read
+
+    got, triangles = read(package(xml))
+    # XML normalizes a tab or newline in an attribute to a space
+    expected = np.array([float(t.replace("\t", " ").replace("\n", " ")) for t in texts]).reshape(3, 3)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(triangles, [[0, 1, 2]])
 
 
 def test_3mf_archive_entries_and_directory_are_bounded():
@@ -478,6 +501,32 @@ def test_obj_reads_every_line_ending_and_relative_indices():
         corners = np.asarray(mesh.vertices)[np.asarray(mesh.triangles)]
         square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
         np.testing.assert_array_equal(corners, square[expected])
+
+
+@pytest.mark.parametrize("ending", [b"\n", b"\r\n", b"\r"], ids=["LF", "CR LF", "CR"])
+def test_obj_read_in_pieces_is_exact(monkeypatch, ending):
+    """OBJ split into lines a few bytes at a time (LINES_CHUNK of 7 here) reads the same vertices, triangles and
+    objects as in one piece, and a bad line is reported with its own number."""
+    from service.exchange import obj
+
+    rng = np.random.default_rng(11)
+    points = rng.normal(size=(30, 3))
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in points.tolist()]
+    lines += ["o first", "f 1 2 3 4", "f -1 -2 -3", "o second", *(f"f {k} {k + 1} {k + 2}" for k in range(5, 28))]
+    data = ending.join(line.encode() for line in lines) + ending
+    whole = obj.read_scene(data)
+    monkeypatch.setattr(obj, "LINES_CHUNK", 7)
+    pieces = obj.read_scene(data)
+    assert whole is not None and pieces is not None
+    assert [p.name for p in pieces.parts] == [p.name for p in whole.parts] == ["first", "second"]
+    for a, b in zip(pieces.parts, whole.parts, strict=True):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.triangles, b.triangles)
+    corners = np.concatenate([p.vertices[p.triangles] for p in pieces.parts])
+    expected = [[0, 1, 2], [0, 2, 3], [29, 28, 27], *([k - 1, k, k + 1] for k in range(5, 28))]
+    np.testing.assert_array_equal(corners, points[np.array(expected)])
+    bad = ending.join([*(line.encode() for line in lines[:30]), b"f 1 2 99"]) + ending
+    assert "OBJ line 31:" in refused(bad, "obj").message
 
 
 OBJ_FORGERIES = {
