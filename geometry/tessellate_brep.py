@@ -40,8 +40,9 @@ neighbours (see :meth:`BodyMesh.with_face`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import pythoncdt
@@ -61,6 +62,16 @@ from .tolerances import (
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+#: ``mapper(function, items) -> list``: the contract of the builtin ``map``, returning a list in the order of
+#: ``items``. :func:`tessellate_body` maps its edges and its faces through one; the functions it passes are
+#: module-level and their items and results picklable, so a mapper may run them in other processes.
+Mapper = Callable[[Callable[[Any], Any], Sequence[Any]], list[Any]]
+
+
+def serial_map(function: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+    """The default :data:`Mapper`: ``[function(item) for item in items]`` on the calling thread."""
+    return [function(item) for item in items]
 
 #: Edges and seeded points aim at this fraction of the tolerance; the measurement is the promise.
 _PLAN_FRACTION = 0.9
@@ -472,8 +483,11 @@ def _is_segment(curve: BSplineCurve | _ImageCurve) -> bool:
     return isinstance(curve, BSplineCurve) and curve.degree == 1 and curve.n_control == 2
 
 
-def _discretize_edge(edge: _Edge, surfaces: Sequence[BSplineSurface], tol: float, angular: float) -> FloatArray:
-    """Parameters of the edge's polyline (see step 1 of the module docstring)."""
+def _discretize_edge(
+    edge: _Edge, surfaces: Sequence[BSplineSurface] | dict[int, BSplineSurface], tol: float, angular: float
+) -> FloatArray:
+    """Parameters of the edge's polyline (see step 1 of the module docstring); ``surfaces[use.face]`` is the
+    surface of each of its uses."""
     curve = edge.curve
     if curve is None:
         return np.array([edge.t0, edge.t1])
@@ -1194,7 +1208,9 @@ def _pole_guess(corner_uv: FloatArray, corner_free: FloatArray) -> FloatArray:
 
 
 # -- the body -------------------------------------------------------------------------------------------
-def tessellate_body(body: BRepBody, tolerance: float, angular_tolerance: float | None = None) -> BodyMesh:
+def tessellate_body(
+    body: BRepBody, tolerance: float, angular_tolerance: float | None = None, mapper: Mapper | None = None
+) -> BodyMesh:
     """A watertight mesh of every face of ``body`` within ``tolerance`` (see the module docstring).
 
     Parameters
@@ -1205,6 +1221,10 @@ def tessellate_body(body: BRepBody, tolerance: float, angular_tolerance: float |
     angular_tolerance : float, optional
         Largest turn (radians) of an edge's tangent between consecutive polyline points, and the spacing
         the faces' normals' turning allows.
+    mapper : Mapper, optional
+        Runs the independent work: the edges' discretization, then the faces' meshing (default
+        :func:`serial_map`). Any mapper honouring the contract of :data:`Mapper` gives the same mesh, bit for
+        bit (a mapper running items in other processes, such as ``service.occ.forked_map``, included).
 
     Returns
     -------
@@ -1229,7 +1249,8 @@ def tessellate_body(body: BRepBody, tolerance: float, angular_tolerance: float |
                            start, end, ref))
     fixed = [body.vertices[i] for i in range(body.n_vertices)]
     return _tessellate(body.faces, edges, np.array(fixed).reshape(-1, 3), tol, angular, angular_tolerance,
-                       tuple(_solid_faces(body, s) for s in range(len(body.solids))), uses_of=_body_uses(body))
+                       tuple(_solid_faces(body, s) for s in range(len(body.solids))), uses_of=_body_uses(body),
+                       mapper=mapper)
 
 
 def _solid_faces(body: BRepBody, solid: int) -> IntArray:
@@ -1320,13 +1341,19 @@ def _tessellate(
     angular_tolerance: float | None,
     solids: tuple[IntArray, ...],
     uses_of: list[list[list[tuple[int, bool]]]],
+    mapper: Mapper | None = None,
 ) -> BodyMesh:
+    run = serial_map if mapper is None else mapper
     surfaces = [face.surface for face in faces]
-    # step 1: edges, their mesh ids (fixed vertices first, then each edge's interior points)
+    # step 1: edges, their mesh ids (fixed vertices first, then each edge's interior points); each job carries
+    # only the surfaces its edge's faces lie on
+    edge_jobs = [_EdgeJob(edge, {use.face: surfaces[use.face] for use in edge.uses}, tol, angular) for edge in edges]
+    parameters = run(_discretize_job, edge_jobs)
+    if len(parameters) != len(edges):
+        raise ParameterError(f"the mapper returned {len(parameters)} results for {len(edges)} edges", "mapper")
     points: list[FloatArray] = [fixed]
     next_id = fixed.shape[0]
-    for edge in edges:
-        t = _discretize_edge(edge, surfaces, tol, angular)
+    for edge, t in zip(edges, parameters):
         edge.parameters = t
         if edge.curve is None:
             edge.ids = np.array([edge.start, edge.start], dtype=np.int64)
@@ -1338,18 +1365,65 @@ def _tessellate(
     boundary_points = np.concatenate(points)
     # steps 2 and 3, face by face
     boundaries = [_face_boundary(face, edges, uses_of[f]) for f, face in enumerate(faces)]
-    jobs = [(face, boundary, boundary_points, tol, angular) for face, boundary in zip(faces, boundaries)]
-    results = []
-    total = 0
-    for job in jobs:
-        results.append(_mesh_face(*job))
-        # each face's own work is bounded where it seeds; the body's stays bounded as faces add up
-        total += results[-1].triangles.shape[0]
-        if total > MAX_TESSELLATION_TRIANGLES:
-            raise ParameterError(
-                f"tolerance={tol!r} needs more than {MAX_TESSELLATION_TRIANGLES} triangles for this body", "tolerance"
-            )
+    jobs = [_FaceJob(face, boundary, boundary_points, tol, angular) for face, boundary in zip(faces, boundaries)]
+    results: list[_FaceResult] = run(_FaceMesher(tol), jobs)
+    if len(results) != len(jobs):
+        raise ParameterError(f"the mapper returned {len(results)} results for {len(jobs)} faces", "mapper")
+    # the body's total once more: a mapper running shares of the faces apart bounded each share only
+    _check_body_triangles(sum(result.triangles.shape[0] for result in results), tol)
     return _assemble(faces, edges, boundary_points, boundaries, results, tol, angular_tolerance, solids)
+
+
+@dataclass
+class _EdgeJob:
+    """One edge's discretization (:func:`_discretize_job`): the surfaces of its uses by face index."""
+
+    edge: _Edge
+    surfaces: dict[int, BSplineSurface]
+    tol: float
+    angular: float
+
+
+def _discretize_job(job: _EdgeJob) -> FloatArray:
+    """:func:`_discretize_edge` of one :class:`_EdgeJob` (a module-level function, for any :data:`Mapper`)."""
+    return _discretize_edge(job.edge, job.surfaces, job.tol, job.angular)
+
+
+@dataclass
+class _FaceJob:
+    """One face's meshing: the arguments of :func:`_mesh_face`."""
+
+    face: TrimmedFace
+    boundary: _Boundary
+    points3d: FloatArray
+    tol: float
+    angular: float
+
+
+class _FaceMesher:
+    """:func:`_mesh_face` of a :class:`_FaceJob`, counting the triangles of the faces it has meshed.
+
+    Each face's own work is bounded where it seeds; the count bounds the body's as faces add up, checked as
+    each result arrives. A mapper that runs shares of the faces in other processes gives each a copy, which
+    then bounds that share, and :func:`_tessellate` checks the total of all of them.
+    """
+
+    def __init__(self, tol: float) -> None:
+        self.tol = tol
+        self.triangles = 0
+
+    def __call__(self, job: _FaceJob) -> _FaceResult:
+        result = _mesh_face(job.face, job.boundary, job.points3d, job.tol, job.angular)
+        self.triangles += result.triangles.shape[0]
+        _check_body_triangles(self.triangles, self.tol)
+        return result
+
+
+def _check_body_triangles(count: int, tol: float) -> None:
+    if count > MAX_TESSELLATION_TRIANGLES:
+        raise ParameterError(
+            f"tolerance={tol!r} needs more than {MAX_TESSELLATION_TRIANGLES} triangles for this body", "tolerance"
+        )
 
 
 def _face_boundary(face: TrimmedFace, edges: list[_Edge], trims: list[list[tuple[int, bool]]]) -> _Boundary:
