@@ -6,7 +6,8 @@
    :class:`geometry.brep.BRepBody` (every face as NURBS with its trims, edges shared);
 2. :func:`geometry.tessellate_brep.tessellate_body` meshes it: edges discretized once and shared by both
    faces (watertight by construction), every triangle's deviation measured by projection onto the exact
-   surface;
+   surface; in a sandbox child the edges and faces are shared by one forked process per core
+   (:func:`service.occ.forked_map.kernel_mapper`), the same mesh bit for bit;
 3. a face the kernel could not mesh within the tolerance (:class:`geometry.tessellate_brep.FaceFailure`)
    is filled from OpenCascade's BRepMesh, for that face only: BRepMesh's interior nodes of the face
    (projected onto the kernel's surface, so their ``(u, v)`` are the kernel's) and the kernel's boundary
@@ -52,6 +53,7 @@ from service.mesh import MeshData
 from .brep_bridge import body_from_shape
 from .bridge import BridgeError, BuiltShape, iter_faces
 from .failures import OCC_FAILURES
+from .forked_map import kernel_mapper
 from .meshing import mesh_shape
 
 FloatArray = NDArray[np.float64]
@@ -158,7 +160,8 @@ def _mesh_body(body: BRepBody, occ_faces: Sequence[TopoDS_Face], source_faces: I
     """The kernel's mesh of ``body``, ``occ_faces[i]`` the OpenCascade face of body face ``i`` (for BRepMesh),
     ``source_faces[i]`` the face index reported for it; ``order``: the face order of a whole-part fallback."""
     try:
-        body_mesh = tessellate_body(body, tolerance, angular_tolerance)
+        # in a sandbox child, the edges and faces are shared by forked children, one per core
+        body_mesh = tessellate_body(body, tolerance, angular_tolerance, mapper=kernel_mapper())
     except GeometryError as exc:
         # also a ParameterError: the options were checked at the door, so this is the kernel's own limit (an
         # edge needing more segments than it allows, seen on dm1-id-214 at 1e-3 mm), which BRepMesh may not have

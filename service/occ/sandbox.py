@@ -237,11 +237,16 @@ def isolated(
         return result[1]  # type: ignore[no-any-return]
     if kind == "error":
         _, cls, message, field = result
-        if cls is ValueError or not issubclass(cls, ValueError):
-            raise SandboxError(message, field)
-        try:
-            error = cls(message, field)
-        except TypeError:
-            error = SandboxError(message, field)
-        raise error
+        raise rebuild_error(cls, message, field)
     raise SandboxError(f"{what} failed on this file: {result[1]}")
+
+
+def rebuild_error(cls: type, message: str, field: str | None) -> ValueError:
+    """The error a child process raised, to raise again here: ``cls(message, field)`` for a ``ValueError``
+    subclass taking them (an ``ExchangeError``, a ``GeometryError``), else a :class:`SandboxError`."""
+    if cls is ValueError or not isinstance(cls, type) or not issubclass(cls, ValueError):
+        return SandboxError(message, field)
+    try:
+        return cls(message, field)  # type: ignore[no-any-return]
+    except TypeError:
+        return SandboxError(message, field)
