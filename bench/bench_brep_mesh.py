@@ -3,7 +3,10 @@
 For every file of the shared corpus and the 1,206-face plate, at 1e-2 and 1e-3 mm:
 
 - ours: ``geometry.tessellate_body`` on the kernel body that ``service.occ.brep_bridge.body_from_shape``
-  made of the file (the conversion is timed apart); every solid watertight (edge-use counts), the volume
+  made of the file (the conversion is timed apart), run the way the exporter runs it in a job's sandbox
+  child: the numba kernels serial (``geometry.parallel.serial``) and the edges and faces shared over
+  ``usable_cores()`` forked processes by ``service.occ.forked_map`` (``--serial``: one process, as before
+  the mapper); every solid watertight (edge-use counts), the volume
   within ``tolerance * area`` of OpenCascade's adaptive ``BRepGProp``, the measured deviation;
 - BRepMesh: ``BRepMesh_IncrementalMesh(shape, d, False, angular, True)`` (parallel) with the deflection ``d``
   searched until its measured deviation matches ours (at most ours and at least 90 % of it): its triangles
@@ -18,7 +21,7 @@ For every file of the shared corpus and the 1,206-face plate, at 1e-2 and 1e-3 m
 
 Prints per case: triangles and time of both, the ratios (goals: triangles <= 0.8x, time <= 1.0x) and the
 deflection BRepMesh needed. ``python -m bench.bench_brep_mesh [--quick] [name ...]`` (quick: 1e-2 only;
-names: only the cases whose name holds one of them).
+names: only the cases whose name holds one of them; ``--serial``: ours on one core).
 """
 
 from __future__ import annotations
@@ -255,22 +258,28 @@ def _matched_brepmesh(  # type: ignore[no-untyped-def]
     return (*tried[-1], False)
 
 
-def _ours(body, tol: float, repeat: int):  # type: ignore[no-untyped-def]
+def _ours(body, tol: float, repeat: int, serial: bool = False):  # type: ignore[no-untyped-def]
+    """Our mesh and its best time of ``repeat``, as a sandbox child makes it (see the module docstring)."""
+    from geometry import parallel
     from geometry.tessellate_brep import tessellate_body
+    from service.occ.forked_map import forked_map
 
     best, mesh = float("inf"), None
     for _ in range(repeat):
-        start = time.perf_counter()
-        mesh = tessellate_body(body, tol, ANGULAR)
-        best = min(best, time.perf_counter() - start)
+        with parallel.serial():
+            start = time.perf_counter()
+            mesh = tessellate_body(body, tol, ANGULAR, mapper=None if serial else forked_map)
+            best = min(best, time.perf_counter() - start)
     return mesh, best
 
 
 def main() -> None:
     from bench.common import table
     from service.occ.brep_bridge import body_from_shape
+    from service.occ.forked_map import usable_cores
 
     quick = "--quick" in sys.argv
+    serial = "--serial" in sys.argv
     corpus = _corpus()
     if not corpus.is_dir():
         print(f"the shared corpus {corpus} is not present (set KNOTWORK_CORPUS): the plate only")
@@ -295,7 +304,7 @@ def main() -> None:
                 continue
             big = len(body.faces) > 500
             try:
-                mesh, seconds = _ours(body, tol, 1 if big else 3)
+                mesh, seconds = _ours(body, tol, 1 if big else 3, serial)
             except ValueError as exc:  # the kernel refuses the body (the service falls back to BRepMesh)
                 misses["deviation"] += 1
                 rows.append((name[:34], f"{tol:g}", f"refused: {exc}"[:60], *([""] * 13)))
@@ -329,6 +338,8 @@ def main() -> None:
     table(rows, ("case", "tol", "ours tris", "ours dev", "ours dev occ", "ours s", "occ defl", "occ tris", "occ dev",
                  "occ s", "tris x", "time x", "watertight", "volume", "convert s"))
     print("\n+: BRepMesh still above our measured deviation at that deflection (its count is a lower bound)")
+    cores = "one process" if serial else f"{usable_cores()} forked processes"
+    print(f"ours: serial numba kernels, the edges and faces over {cores} (as in a job's sandbox child)")
     print(f"goals: triangles <= {GOAL_TRIANGLES}x BRepMesh at equal measured deviation, time <= {GOAL_TIME}x "
           "BRepMesh (parallel), every solid watertight, deviation <= tolerance, volume within tol * area")
     print("cases missing each goal:", ", ".join(f"{k} {v}/{len(rows)}" for k, v in misses.items()))
