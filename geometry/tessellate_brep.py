@@ -514,6 +514,9 @@ def _discretize_edge(
             bad |= np.arccos(cosine) > angular
         # the polyline through the edge's own points, segment ends and the three inner ones
         guide = np.concatenate((points[:-1, None], inside.reshape(lo.size, k, 3), points[1:, None]), axis=1)
+        # the guide's pieces for every image point of a segment: (segment, point, piece) rows
+        starts = np.repeat(guide[:, :-1], k, axis=0).reshape(-1, 3)
+        ends = np.repeat(guide[:, 1:], k, axis=0).reshape(-1, 3)
         for use in edge.uses:
             # the image on the surface of the p-curve's (u, v) chord must stay near the edge: its points'
             # distance from that polyline, a geometric test (a p-curve parametrized unevenly along a
@@ -522,10 +525,8 @@ def _discretize_edge(
             chord = (np.repeat(uv[:-1], k, axis=0) + _CURVE_FRACTIONS[np.tile(np.arange(k), lo.size)][:, None]
                      * np.repeat(uv[1:] - uv[:-1], k, axis=0))
             image = _on_surface(surfaces[use.face], chord)
-            stray = np.full(image.shape[0], np.inf)
-            for j in range(k + 1):
-                stray = np.minimum(stray, _segment_distance(image, np.repeat(guide[:, j], k, axis=0),
-                                                            np.repeat(guide[:, j + 1], k, axis=0)))
+            # each image point against the k + 1 pieces of its segment's guide at once: (segment * k, k + 1)
+            stray = _segment_distance(np.repeat(image, k + 1, axis=0), starts, ends).reshape(-1, k + 1).min(axis=1)
             bad |= stray.reshape(-1, k).max(axis=1) > tol
         # a segment shorter than the parameter resolution is not split further
         bad &= (hi - lo) > 1e-12 * max(abs(edge.t1 - edge.t0), 1e-300)
@@ -736,18 +737,16 @@ def _crease_knots(
     along = np.linspace(other[0], other[1], 9)
     domain = ev.domain_u if direction == 0 else ev.domain_v
     eps = 1e-7 * (domain[1] - domain[0])
-    creased = []
-    for k in candidates:
-        sides = []
-        for t in (k - eps, k + eps):
-            first = np.full(along.size, t)
-            u, v = (first, along) if direction == 0 else (along, first)
-            sides.append(ev.normals(np.ascontiguousarray(np.clip(u, *ev.domain_u)),
-                                    np.ascontiguousarray(np.clip(v, *ev.domain_v))))
-        cosine = np.einsum("ij,ij->i", sides[0], sides[1])
-        if np.any(cosine < 1.0 - 1e-8):
-            creased.append(k)
-    return np.array(creased)
+    # the normals on both sides of every candidate in one evaluation: (candidate, side, point along)
+    shape = (candidates.size, 2, along.size)
+    first = np.broadcast_to((candidates[:, None] + np.array([-eps, eps]))[:, :, None], shape).reshape(-1)
+    second = np.broadcast_to(along, shape).reshape(-1)
+    u, v = (first, second) if direction == 0 else (second, first)
+    normals = ev.normals(np.ascontiguousarray(np.clip(u, *ev.domain_u)),
+                         np.ascontiguousarray(np.clip(v, *ev.domain_v))).reshape(*shape, 3)
+    below, above = (np.ascontiguousarray(normals[:, side].reshape(-1, 3)) for side in (0, 1))
+    cosine = np.einsum("ij,ij->i", below, above).reshape(candidates.size, along.size)
+    return np.asarray(candidates[np.any(cosine < 1.0 - 1e-8, axis=1)], dtype=np.float64)
 
 
 def _crease_lines(
