@@ -156,7 +156,7 @@ def _mapper_in_child() -> bool:
 
 # -- the mesh ---------------------------------------------------------------------------------------------
 def _holed_plate() -> Any:
-    """A 60 x 60 x 5 plate with a 5 x 5 grid of filleted holes: 81 faces, 227 edges."""
+    """A 60 x 60 x 5 plate with a 5 x 5 grid of filleted holes: 81 faces, 187 edges."""
     with bd.BuildPart() as plate:
         bd.Box(60, 60, 5)
         with bd.GridLocations(10, 10, 5, 5):

@@ -38,10 +38,11 @@ from geometry.tessellate_brep import Mapper
 
 from .sandbox import SandboxError, in_sandbox, rebuild_error
 
-#: Below this many items the map runs serially: forking the process of a large imported part and pickling
-#: the results back costs some 10-30 ms a child (measured on the 1,206-face plate's sandbox child), more than
-#: a few dozen edges or faces take.
-MIN_FORKED_ITEMS = 48
+#: Below this many items the map runs serially. Forking the sandbox child of the 1,206-face plate (540 MB
+#: resident) and collecting one child's results took 50 ms (median of 5, on a loaded 2-core machine); an edge
+#: of that part takes about 1.3 ms to discretize and a face 7 ms to mesh, so two processes win on 64 edges
+#: about even and on 64 faces by 0.15 s.
+MIN_FORKED_ITEMS = 64
 
 #: Linux's ``prctl`` option asking for a signal when the parent dies.
 _PR_SET_PDEATHSIG = 1
