@@ -4,7 +4,7 @@ Oracles: the serial map (``[f(x) for x in items]``) and the serial mesh, compare
 of the mesh equal, the same triangles in the same order); a mapper that pickles the function and every
 item and result on the way (the contract the kernel states); the error the serial map raises (class,
 message, field); the process's own children (``/proc``) and file descriptors before and after, for
-zombies and leaks.
+zombies and leaks; the process table after a sandbox is killed at its time limit (its forked children go with it).
 """
 
 from __future__ import annotations
@@ -239,3 +239,40 @@ def _kernel_mesh_forked(shape: Any) -> Any:
         fm.forked_map = real  # type: ignore[assignment]
     assert len(calls) == 2, calls  # the edges, then the faces
     return mesh
+
+
+def _sleep_and_tell(item: tuple[str, int]) -> int:
+    import time
+
+    folder, x = item
+    with open(os.path.join(folder, f"{os.getpid()}.pid"), "w") as handle:
+        handle.write(str(x))
+    time.sleep(60)
+    return x
+
+
+def _map_slowly(folder: str) -> list[int]:
+    return fm.forked_map(_sleep_and_tell, [(folder, x) for x in ITEMS], processes=2)
+
+
+def _gone(pid: int) -> bool:
+    """Whether ``pid`` has exited (no such process, or a zombie its new parent has not reaped yet)."""
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
+
+
+def test_children_die_with_a_sandbox_killed_at_its_time_limit(tmp_path, clean: None) -> None:
+    import time
+
+    with pytest.raises(SandboxError, match="did not finish within"):
+        isolated(_map_slowly, str(tmp_path), what="the mesh", time_limit=3.0)
+    # the sandbox child and its forked child each wrote their pid before sleeping
+    pids = [int(p.stem) for p in tmp_path.glob("*.pid")]
+    assert len(pids) == 2 and os.getpid() not in pids
+    deadline = time.monotonic() + 30.0  # a wait for the kernel to deliver PR_SET_PDEATHSIG, not a timing claim
+    while not all(_gone(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert all(_gone(pid) for pid in pids)
