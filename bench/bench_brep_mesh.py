@@ -78,6 +78,8 @@ def plate_path() -> Path:
                 Hole(3)
             fillet(plate.edges().filter_by(GeomType.CIRCLE), 0.5)
         path.parent.mkdir(parents=True, exist_ok=True)
+        if plate.part is None:
+            raise RuntimeError("build123d made no plate")
         export_brep(plate.part, str(path))
     return path
 
