@@ -278,7 +278,7 @@ def _ours(body, tol: float, repeat: int, serial: bool = False):  # type: ignore[
 def main() -> None:
     from bench.common import table
     from service.occ.brep_bridge import body_from_shape
-    from service.occ.forked_map import usable_cores
+    from service.occ.sandbox import usable_cores
 
     quick = "--quick" in sys.argv
     serial = "--serial" in sys.argv

@@ -23,6 +23,7 @@ from geometry import tessellate_brep
 from geometry.errors import GeometryError, KnotVectorError, ParameterError
 from geometry.tessellate_brep import BodyMesh, tessellate_body
 from service.occ import forked_map as fm
+from service.occ import sandbox
 from service.occ.brep_bridge import body_from_shape
 from service.occ.kernel_meshing import mesh_shape_kernel
 from service.occ.sandbox import SandboxError, isolated
@@ -120,7 +121,7 @@ def test_few_items_or_one_process_run_serially(clean: None) -> None:
 
 
 def test_usable_cores_is_the_affinity_set() -> None:
-    assert fm.usable_cores() == len(os.sched_getaffinity(0))
+    assert sandbox.usable_cores() == len(os.sched_getaffinity(0))
 
 
 def test_a_child_s_geometry_error_is_raised_again_as_the_serial_map_raises_it(clean: None) -> None:

@@ -25,7 +25,6 @@ runs on one core.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import pickle
 import select
@@ -36,25 +35,13 @@ from typing import Any
 
 from geometry.tessellate_brep import Mapper
 
-from .sandbox import SandboxError, in_sandbox, rebuild_error
+from .sandbox import SandboxError, die_with_parent, in_sandbox, rebuild_error, usable_cores
 
 #: Below this many items the map runs serially. Forking the sandbox child of the 1,206-face plate (540 MB
 #: resident) and collecting one child's results took 50 ms (median of 5, on a loaded 2-core machine); an edge
 #: of that part takes about 1.3 ms to discretize and a face 7 ms to mesh, so two processes win on 64 edges
 #: about even and on 64 faces by 0.15 s.
 MIN_FORKED_ITEMS = 64
-
-#: Linux's ``prctl`` option asking for a signal when the parent dies.
-_PR_SET_PDEATHSIG = 1
-
-
-def usable_cores() -> int:
-    """The CPUs this process may run on (``os.sched_getaffinity``; ``os.cpu_count()`` where it is missing)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
-
 
 def kernel_mapper() -> Mapper | None:
     """The mapper of the kernel's B-rep mesher in this process: :func:`forked_map` in a sandbox child, where a
@@ -150,7 +137,7 @@ def _child(function: Callable[[Any], Any], items: Sequence[Any], share: range, w
     """A child: its share's outcome pickled to ``write_end``, then ``os._exit`` (0 once it is written)."""
     status = 70
     try:
-        _die_with_parent(parent)
+        die_with_parent(parent)
         from geometry import parallel
 
         parallel.lock.acquire(blocking=False)  # serial numba kernels: one process per core
@@ -165,15 +152,6 @@ def _child(function: Callable[[Any], Any], items: Sequence[Any], share: range, w
         status = 0
     finally:
         os._exit(status)
-
-
-def _die_with_parent(parent: int) -> None:
-    """Ask Linux for SIGKILL when the parent dies (a sandbox killed at its time limit), or leave if it has."""
-    if sys.platform.startswith("linux"):
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-    if os.getppid() != parent:
-        os._exit(70)
 
 
 def _collect(children: dict[int, tuple[int, int]], what: str) -> dict[int, tuple[Any, ...]]:

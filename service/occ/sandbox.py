@@ -222,7 +222,7 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _die_with(parent: int) -> None:
+def die_with_parent(parent: int) -> None:
     """In a child: be killed when ``parent`` ends (Linux's ``PR_SET_PDEATHSIG``), so that no child outlives a
     worker, or a sandbox child killed at its time limit, and goes on computing for nobody."""
     try:
@@ -244,7 +244,7 @@ def _start(work: Callable[..., Any], args: tuple[Any, ...], memory_headroom: int
     parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # child: runs the work, writes the outcome, exits; never returns into the caller
-        _die_with(parent)
+        die_with_parent(parent)
         _enter_child(write_end if reports else None)
         os.close(read_end)
         status = 70
