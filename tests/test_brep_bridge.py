@@ -21,7 +21,7 @@ from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
 from OCP.BRepCheck import BRepCheck_Analyzer
 from OCP.BRepGProp import BRepGProp
 from OCP.BRepTools import BRepTools
-from OCP.Geom import Geom_BSplineSurface
+from OCP.Geom import Geom_BSplineCurve, Geom_BSplineSurface
 from OCP.Geom2d import Geom2d_BSplineCurve
 from OCP.gp import gp_Pnt, gp_Pnt2d, gp_Vec
 from OCP.GProp import GProp_GProps
@@ -383,6 +383,40 @@ def test_corpus_edges_are_shared_not_copied(corpus_round_trips):
             if body.is_closed(s):
                 edges = np.unique(np.concatenate([body.face_edges(int(f)) for f in body.shells[s]]))
                 assert np.all((counts[edges] == 2) | body.degenerate[edges]), name
+
+
+
+def occ_arrays(spline, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Flat knots, poles and weights of a non-periodic OpenCascade B-spline, one accessor call per value
+    (``Knot(i)`` repeated ``Multiplicity(i)`` times, ``Pole(i)``, ``Weight(i)``): the oracle of the bridge's
+    bulk reading (``KnotSequence()``, ``Weights()``)."""
+    knots = np.repeat([spline.Knot(i) for i in range(1, spline.NbKnots() + 1)],
+                      [spline.Multiplicity(i) for i in range(1, spline.NbKnots() + 1)])
+    poles = np.array([spline.Pole(i).Coord() for i in range(1, spline.NbPoles() + 1)]).reshape(-1, dim)
+    weights = np.array([spline.Weight(i) for i in range(1, spline.NbPoles() + 1)]) if spline.IsRational() else None
+    return knots, poles, weights
+
+
+@pytest.mark.skipif(not CORPUS.is_dir(), reason=f"the shared corpus {CORPUS} is not present")
+def test_corpus_bspline_edges_keep_opencascades_data_bit_for_bit(corpus_round_trips):
+    checked = rational = 0
+    for name, (source, converted, _, _) in corpus_round_trips.items():
+        edges = TopTools_IndexedMapOfShape()
+        TopExp.MapShapes_s(source, TopAbs_EDGE, edges)
+        for i, e in enumerate(converted.source_edges.tolist()):
+            curve = BRep_Tool.Curve_s(TopoDS.Edge_s(edges.FindKey(e + 1)), 0.0, 0.0)
+            if not isinstance(curve, Geom_BSplineCurve) or curve.IsPeriodic():
+                continue
+            knots, poles, weights = occ_arrays(curve, 3)
+            kernel = converted.body.edge_curves[i]
+            assert np.array_equal(np.asarray(kernel.knots), knots), (name, e)
+            assert np.array_equal(np.asarray(kernel.control_points), poles), (name, e)
+            assert (kernel.weights is None) == (weights is None), (name, e)
+            if weights is not None:
+                assert np.array_equal(np.asarray(kernel.weights), weights), (name, e)
+                rational += 1
+            checked += 1
+    assert checked >= 100 and rational >= 50, (checked, rational)  # 429 and 210 in the corpus of issue 13
 
 
 # -- the 1,206-face plate of the issue (the plate_step fixture: tests/conftest.py) -----------------------------------
