@@ -34,9 +34,12 @@ Locations (instances) are applied: a located face gives kernel geometry in the g
 both ways round in the shape (shared by two shells facing opposite ways), INTERNAL or EXTERNAL, without a
 wire, or with a wire that is not a chain through shared vertices fails with its reason.
 
-Cost: the 1,206-face plate of issue 14 reads in about 1.2-1.6 s of Python (2006 wires, 5,624 trims, 2,812
-edges: some 430 OCP calls a face) besides 2.1-2.7 s in BRepBuilderAPI_NurbsConvert; back to OpenCascade
-in 0.3-0.5 s (a shared two-core machine; measured in one run each).
+Cost: the 1,206-face plate of issue 14 reads in about 4-5 s of CPU, 61 % of it inside
+``BRepBuilderAPI_NurbsConvert`` of its 1,202 analytic faces (2.5 ms a face; 5 ms a torus fillet), the rest
+Python, the kernel's checks and some 430 other OCP calls a face (2006 wires, 5,624 trims, 2,812 edges;
+``python -m bench report``). NurbsConvert of all those faces as one compound measured 10-20 % less but
+would let one face's failure fail them all; forking to convert in parallel would break the sandbox's
+rule that nothing forks from its child. Back to OpenCascade in 0.3-0.5 s (a shared two-core machine).
 """
 
 from __future__ import annotations

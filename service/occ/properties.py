@@ -26,7 +26,14 @@ from .tolerances import PROPERTIES_EPS
 
 
 def is_valid(shape: TopoDS_Shape) -> bool:
-    """``BRepCheck_Analyzer(shape).IsValid()`` (False when the analyzer itself fails)."""
+    """``BRepCheck_Analyzer(shape).IsValid()`` (False when the analyzer itself fails).
+
+    The default form is the cheapest strict one (measured with ``python -m bench report`` on the 1,206-face
+    plate: 1.5 s; ``isExact`` 1.8 s; even without geometric controls 1.5 s, so the time is not in the
+    curve-on-surface checks). 95 % of it is the plate's two faces of 401 wires (0.74 s each alone): the
+    analyzer checks a face's wires against each other. Its parallel flag is not an option: OpenCascade's
+    thread pool hangs in forked children (``tests/test_mesh_speed.py``).
+    """
     try:
         return bool(BRepCheck_Analyzer(shape).IsValid())
     except OCC_FAILURES:

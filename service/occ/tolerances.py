@@ -26,7 +26,14 @@ DEGENERATE_TOLERANCE = 1e-7
 #: Relative error asked of OpenCascade's adaptive Gauss integration
 #: (``BRepGProp.VolumeProperties_s(shape, props, eps, False)``). NOTES.md:
 #: the non-adaptive default was 0.44 % off on a rational torus, the adaptive
-#: form with 1e-10 was 2e-10 off.
+#: form with 1e-10 was 2e-10 off. ``eps`` is a goal, not a bound: measured
+#: (``python -m bench report``) on rational B-spline solids (a torus and a
+#: sphere converted from analytic ones), 1e-10 gives 1.5e-8, 1e-9 and 1e-8 give
+#: 2e-7, 1e-7 gives 3e-6 (visible in the six digits ``knotwork info`` prints);
+#: on the corpus's spline part dm1 1e-8 gives 1.5e-8 against 1e-9 at 1e-10. What
+#: a looser eps saves is small: 12 % of the plate's 1.5 s per decade (planes,
+#: cylinders and tori converge at once; the time is the faces' setup). So the
+#: report keeps 1e-10.
 PROPERTIES_EPS = 1e-10
 
 #: Finest linear deflection given to BRepMesh, relative to the model's
