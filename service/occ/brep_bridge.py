@@ -417,6 +417,8 @@ class _Reader:
             else:
                 ends[e] = (self.vertices.FindIndex(first) - 1, self.vertices.FindIndex(last) - 1)
         self.edge_vertices = ends
+        #: the same as lists: the per-trim lookups below index them one value at a time
+        self.edge_ends: list[list[int]] = ends.tolist()
         #: faces met both ways round (one face shared by two shells or solids facing opposite ways): a kernel
         #: face has one orientation, so these stay OpenCascade's
         self.two_faced: set[int] = set()
@@ -468,7 +470,7 @@ class _Reader:
                     forward_edge = TopoDS.Edge_s(edge.Oriented(TopAbs_FORWARD))
                     for end, vertex in enumerate((TopExp.FirstVertex_s(forward_edge),
                                                   TopExp.LastVertex_s(forward_edge))):
-                        at = int(self.edge_vertices[e, end])
+                        at = self.edge_ends[e][end]
                         vertex_tolerances[at] = max(vertex_tolerances.get(at, 0.0), BRep_Tool.Tolerance_s(vertex))
                 spline = _curve_data(_as_bspline_curve(pcurve, first, last, 2), 2).cover(first, last)
                 loop.append(_TrimRead(e, forward, spline, first, last))
@@ -518,9 +520,9 @@ class _Reader:
 
     def _chained(self, trims: list[tuple[int, bool, Any, tuple[float, float], TopoDS_Edge]]) -> bool:
         """Whether each trim ends at the vertex the next one starts from."""
-        ends = self.edge_vertices
-        firsts = [int(ends[e, 0 if forward else 1]) for e, forward, *_ in trims]
-        lasts = [int(ends[e, 1 if forward else 0]) for e, forward, *_ in trims]
+        ends = self.edge_ends
+        firsts = [ends[e][0 if forward else 1] for e, forward, *_ in trims]
+        lasts = [ends[e][1 if forward else 0] for e, forward, *_ in trims]
         return lasts == firsts[1:] + firsts[:1]
 
     def _needs_conversion(self, face: TopoDS_Face, edges: TopTools_IndexedMapOfShape) -> bool:
@@ -546,7 +548,7 @@ class _Reader:
         the two agree (NurbsConvert of every face bounding the edge converts it alike)."""
         forward = TopoDS.Edge_s(edge.Oriented(TopAbs_FORWARD))
         tolerance = BRep_Tool.Tolerance_s(forward)
-        if self.edge_vertices[e, 0] < 0:
+        if self.edge_ends[e][0] < 0:
             raise ConversionError(f"edge {e} lacks a vertex")
         first, last = BRep_Tool.Range_s(forward)
         taken = self.first_read.get(e)
