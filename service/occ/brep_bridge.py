@@ -224,20 +224,22 @@ class _Spline:
 def _curve_data(spline: Any, dim: int) -> _Spline:
     """Degree, flat knots, poles and weights of a ``Geom_BSplineCurve`` / ``Geom2d_BSplineCurve`` (a copy).
 
-    The knots and weights as OpenCascade's own arrays (``KnotSequence()``, ``Weights()``: a handle, then one
-    counted copy, :func:`_reals`), the poles one by one through ``Pole(i)``: iterating an OCP array of
-    points, or ``Poles().Value(i)``, is slower. Measured on the plate's p-curves: 18 us a curve against the
-    30 us of reading every knot, multiplicity and weight through its own accessor.
+    Element by element through the curve's own accessors: OpenCascade's array copies (``Poles()``,
+    ``KnotSequence()``) cost more than the values, and iterating an OCP array of points is slower still
+    (measured again on the corpus's B-spline edges: 11-17 us a curve this way, 13-30 us through
+    ``KnotSequence()`` and ``Weights()`` with a counted ``np.fromiter``).
     """
     periodic = bool(spline.IsPeriodic())
     if periodic:
         spline = spline.Copy()
         spline.SetNotPeriodic()
     n = spline.NbPoles()
-    pole = spline.Pole
-    points = np.array([pole(i).Coord() for i in range(1, n + 1)], dtype=np.float64).reshape(n, dim)
-    weights = _reals(spline.Weights()) if spline.IsRational() else None
-    return _Spline(spline.Degree(), _reals(spline.KnotSequence()), points, weights, periodic)
+    points = np.array([spline.Pole(i).Coord() for i in range(1, n + 1)], dtype=np.float64).reshape(n, dim)
+    weights = np.array([spline.Weight(i) for i in range(1, n + 1)], dtype=np.float64) if spline.IsRational() else None
+    knots = []
+    for i in range(1, spline.NbKnots() + 1):
+        knots += [spline.Knot(i)] * spline.Multiplicity(i)
+    return _Spline(spline.Degree(), np.array(knots, dtype=np.float64), points, weights, periodic)
 
 
 def _as_bspline_curve(curve: Any, first: float, last: float, dim: int) -> Any:

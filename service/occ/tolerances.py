@@ -31,7 +31,7 @@ DEGENERATE_TOLERANCE = 1e-7
 #: sphere converted from analytic ones), 1e-10 gives 1.5e-8, 1e-9 and 1e-8 give
 #: 2e-7, 1e-7 gives 3e-6 (visible in the six digits ``knotwork info`` prints);
 #: on the corpus's spline part dm1 1e-8 gives 1.5e-8 against 1e-9 at 1e-10. What
-#: a looser eps saves is small: 12 % of the plate's 1.5 s per decade (planes,
+#: a looser eps saves is small: 8-12 % of the plate's 1.5 s per decade (planes,
 #: cylinders and tori converge at once; the time is the faces' setup). So the
 #: report keeps 1e-10.
 PROPERTIES_EPS = 1e-10
