@@ -388,8 +388,8 @@ def test_corpus_edges_are_shared_not_copied(corpus_round_trips):
 
 def occ_arrays(spline, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Flat knots, poles and weights of a non-periodic OpenCascade B-spline, one accessor call per value
-    (``Knot(i)`` repeated ``Multiplicity(i)`` times, ``Pole(i)``, ``Weight(i)``): the oracle of the bridge's
-    bulk reading (``KnotSequence()``, ``Weights()``)."""
+    (``Knot(i)`` repeated ``Multiplicity(i)`` times, ``Pole(i)``, ``Weight(i)``): what a body edge must hold
+    whatever the bridge does on the way (its reading, the kernel's constructors, the JSON-free body)."""
     knots = np.repeat([spline.Knot(i) for i in range(1, spline.NbKnots() + 1)],
                       [spline.Multiplicity(i) for i in range(1, spline.NbKnots() + 1)])
     poles = np.array([spline.Pole(i).Coord() for i in range(1, spline.NbPoles() + 1)]).reshape(-1, dim)
