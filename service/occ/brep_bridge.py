@@ -34,9 +34,12 @@ Locations (instances) are applied: a located face gives kernel geometry in the g
 both ways round in the shape (shared by two shells facing opposite ways), INTERNAL or EXTERNAL, without a
 wire, or with a wire that is not a chain through shared vertices fails with its reason.
 
-Cost: the 1,206-face plate of issue 14 reads in about 1.2-1.6 s of Python (2006 wires, 5,624 trims, 2,812
-edges: some 430 OCP calls a face) besides 2.1-2.7 s in BRepBuilderAPI_NurbsConvert; back to OpenCascade
-in 0.3-0.5 s (a shared two-core machine; measured in one run each).
+Cost: the 1,206-face plate of issue 14 reads in about 4-5 s of CPU, 61 % of it inside
+``BRepBuilderAPI_NurbsConvert`` of its 1,202 analytic faces (2.5 ms a face; 5 ms a torus fillet), the rest
+Python, the kernel's checks and some 430 other OCP calls a face (2006 wires, 5,624 trims, 2,812 edges;
+``python -m bench report``). NurbsConvert of all those faces as one compound measured 10-20 % less but
+would let one face's failure fail them all; forking to convert in parallel would break the sandbox's
+rule that nothing forks from its child. Back to OpenCascade in 0.3-0.5 s (a shared two-core machine).
 """
 
 from __future__ import annotations
@@ -222,7 +225,9 @@ def _curve_data(spline: Any, dim: int) -> _Spline:
     """Degree, flat knots, poles and weights of a ``Geom_BSplineCurve`` / ``Geom2d_BSplineCurve`` (a copy).
 
     Element by element through the curve's own accessors: OpenCascade's array copies (``Poles()``,
-    ``KnotSequence()``) cost more than the values, and iterating an OCP array of points is slower still.
+    ``KnotSequence()``) cost more than the values, and iterating an OCP array of points is slower still
+    (measured again on the corpus's B-spline edges: 11-17 us a curve this way, 13-30 us through
+    ``KnotSequence()`` and ``Weights()`` with a counted ``np.fromiter``).
     """
     periodic = bool(spline.IsPeriodic())
     if periodic:
@@ -414,6 +419,8 @@ class _Reader:
             else:
                 ends[e] = (self.vertices.FindIndex(first) - 1, self.vertices.FindIndex(last) - 1)
         self.edge_vertices = ends
+        #: the same as lists: the per-trim lookups below index them one value at a time
+        self.edge_ends: list[list[int]] = ends.tolist()
         #: faces met both ways round (one face shared by two shells or solids facing opposite ways): a kernel
         #: face has one orientation, so these stay OpenCascade's
         self.two_faced: set[int] = set()
@@ -465,7 +472,7 @@ class _Reader:
                     forward_edge = TopoDS.Edge_s(edge.Oriented(TopAbs_FORWARD))
                     for end, vertex in enumerate((TopExp.FirstVertex_s(forward_edge),
                                                   TopExp.LastVertex_s(forward_edge))):
-                        at = int(self.edge_vertices[e, end])
+                        at = self.edge_ends[e][end]
                         vertex_tolerances[at] = max(vertex_tolerances.get(at, 0.0), BRep_Tool.Tolerance_s(vertex))
                 spline = _curve_data(_as_bspline_curve(pcurve, first, last, 2), 2).cover(first, last)
                 loop.append(_TrimRead(e, forward, spline, first, last))
@@ -515,9 +522,9 @@ class _Reader:
 
     def _chained(self, trims: list[tuple[int, bool, Any, tuple[float, float], TopoDS_Edge]]) -> bool:
         """Whether each trim ends at the vertex the next one starts from."""
-        ends = self.edge_vertices
-        firsts = [int(ends[e, 0 if forward else 1]) for e, forward, *_ in trims]
-        lasts = [int(ends[e, 1 if forward else 0]) for e, forward, *_ in trims]
+        ends = self.edge_ends
+        firsts = [ends[e][0 if forward else 1] for e, forward, *_ in trims]
+        lasts = [ends[e][1 if forward else 0] for e, forward, *_ in trims]
         return lasts == firsts[1:] + firsts[:1]
 
     def _needs_conversion(self, face: TopoDS_Face, edges: TopTools_IndexedMapOfShape) -> bool:
@@ -543,7 +550,7 @@ class _Reader:
         the two agree (NurbsConvert of every face bounding the edge converts it alike)."""
         forward = TopoDS.Edge_s(edge.Oriented(TopAbs_FORWARD))
         tolerance = BRep_Tool.Tolerance_s(forward)
-        if self.edge_vertices[e, 0] < 0:
+        if self.edge_ends[e][0] < 0:
             raise ConversionError(f"edge {e} lacks a vertex")
         first, last = BRep_Tool.Range_s(forward)
         taken = self.first_read.get(e)
