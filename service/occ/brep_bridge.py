@@ -38,8 +38,9 @@ Cost: the 1,206-face plate of issue 14 reads in about 4-5 s of CPU, 61 % of it i
 ``BRepBuilderAPI_NurbsConvert`` of its 1,202 analytic faces (2.5 ms a face; 5 ms a torus fillet), the rest
 Python, the kernel's checks and some 430 other OCP calls a face (2006 wires, 5,624 trims, 2,812 edges;
 ``python -m bench report``). NurbsConvert of all those faces as one compound measured 10-20 % less but
-would let one face's failure fail them all; forking to convert in parallel would break the sandbox's
-rule that nothing forks from its child. Back to OpenCascade in 0.3-0.5 s (a shared two-core machine).
+would let one face's failure fail them all; converting faces in forked workers would need each face's
+edges read once for all its neighbours (the reading is sequential). Back to OpenCascade in 0.3-0.5 s (a
+shared two-core machine).
 """
 
 from __future__ import annotations

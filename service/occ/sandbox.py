@@ -48,8 +48,11 @@ _FRAME = struct.Struct("<cQ")
 
 
 def in_sandbox() -> bool:
-    """Whether this process is a child :func:`isolated` forked: nothing is forked from it afterwards, so it may
-    start thread pools (BRepMesh's ``isInParallel``) that a process forked later would inherit broken."""
+    """Whether this process is a child :func:`isolated` forked (a conversion's one child, or one forked from it).
+
+    Such a child may itself fork workers beside it (:func:`in_background`, :mod:`service.occ.forked_map`),
+    which run only serial OpenCascade algorithms and the kernel's serial numba code: none of them uses a
+    thread pool a child inherits broken (see :func:`service.occ.meshing.mesh_shape`)."""
     return _IN_CHILD
 
 
