@@ -9,11 +9,13 @@ OpenCascade's for the same triangles (compared per triangle, since the two
 meshers do not make the same triangles). Both run as fresh processes, one
 after the other, so each pays its own interpreter start and ``import OCP``
 (about 1 s); times are the median of ``REPEAT`` runs (this machine is shared: the best run flatters whichever
-side was lucky); memory is the median of each run's largest sum of proportional set sizes (PSS, from
-``/proc/PID/smaps_rollup``) over the process and its children, sampled every 10 ms. PSS charges a page
-shared by several processes to each in proportion, so a forked child (Knotwork converts in one sandbox
-child) is not counted twice for the pages it shares with its parent, as a sum of resident set sizes would
-(where PSS cannot be read, RSS is summed instead, which overstates the forked side).
+side was lucky), timed with nothing watching them; memory is measured in ``REPEAT`` more runs
+each, sampled every 20 ms: the largest member of the process tree's resident set plus the other members'
+unique sets (their private pages). A forked child (Knotwork converts in one sandbox child, which may fork
+workers beside it) shares most of its pages with its parent, and a sum of resident sets would count them
+twice; proportional set sizes would depend on whatever else on the machine maps the same libraries.
+Watching a tree this closely (reading ``smaps_rollup`` 100 times a second) slowed it measurably, which is
+why the timed runs are not watched.
 
 The corpus is ``KNOTWORK_CORPUS`` or ``../shared/corpus`` beside the
 repository (the same rule as the tests); the plate is cached by
@@ -58,49 +60,64 @@ def inputs() -> list[Path]:
     return [*files, cached_step()]
 
 
-def run_measured(command: list[str]) -> tuple[float, int, str]:
-    """Wall seconds, peak proportional set size of the process tree (bytes), standard output."""
+def run_timed(command: list[str]) -> tuple[float, str]:
+    """Wall seconds of a whole process, nothing watching it; its standard output."""
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    elapsed = time.perf_counter() - start
+    if done.returncode != 0:
+        error = done.stderr.decode(errors="replace")[-500:]
+        raise RuntimeError(f"{' '.join(command)} failed ({done.returncode}): {error}")
+    return elapsed, done.stdout.decode()
+
+
+def run_memory(command: list[str]) -> int:
+    """Peak memory of the process tree (bytes): every 20 ms, the largest member's resident set plus the
+    others' unique set (their private pages), the largest of these sums."""
     import psutil
 
-    start = time.perf_counter()
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO,
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=REPO,
                                env={**os.environ, "PYTHONPATH": str(REPO)})
     watched = psutil.Process(process.pid)
     peak = 0
     while process.poll() is None:
-        total = 0
+        sizes: list[tuple[int, int]] = []
         try:
             for member in [watched, *watched.children(recursive=True)]:
                 try:
-                    total += _proportional(member)
+                    sizes.append((int(member.memory_info().rss), _unique(member)))
                 except psutil.Error:
                     pass
         except psutil.Error:
             pass
-        peak = max(peak, total)
-        time.sleep(0.01)
-    elapsed = time.perf_counter() - start
-    out, err = process.communicate()
+        if sizes:
+            largest = max(range(len(sizes)), key=lambda i: sizes[i][0])
+            peak = max(peak, sizes[largest][0] + sum(u for i, (_, u) in enumerate(sizes) if i != largest))
+        time.sleep(0.02)
+    _, err = process.communicate()
     if process.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed ({process.returncode}): {err.decode(errors='replace')[-500:]}")
-    return elapsed, peak, out.decode()
+    return peak
 
 
-def _proportional(process: Any) -> int:
-    """``process``'s proportional set size in bytes (its resident set size where PSS is unavailable)."""
+def _unique(process: Any) -> int:
+    """``process``'s private resident bytes (its unique set size; its resident set where unreadable)."""
     try:
+        total = 0
         with open(f"/proc/{process.pid}/smaps_rollup") as handle:
             for line in handle:
-                if line.startswith("Pss:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return int(process.memory_info().rss)
+                if line.startswith(("Private_Clean:", "Private_Dirty:")):
+                    total += int(line.split()[1]) * 1024
+        return total
+    except (OSError, ValueError):
+        return int(process.memory_info().rss)
 
 
 def median_run(command: list[str]) -> tuple[float, int, str]:
-    runs = [run_measured(command) for _ in range(REPEAT)]
-    return statistics.median(r[0] for r in runs), int(statistics.median(r[1] for r in runs)), runs[-1][2]
+    """Median wall time of ``REPEAT`` unwatched runs, median peak memory of ``REPEAT`` watched ones, output."""
+    runs = [run_timed(command) for _ in range(REPEAT)]
+    memory = [run_memory(command) for _ in range(REPEAT)]
+    return statistics.median(r[0] for r in runs), int(statistics.median(memory)), runs[-1][1]
 
 
 def bench_file(path: Path, directory: Path) -> tuple[str, ...]:
@@ -133,7 +150,7 @@ def main() -> None:
                 rows.append(bench_file(path, Path(tmp)))
             except RuntimeError as exc:
                 rows.append((path.name[:34], "FAILED", str(exc)[:60], *[""] * 9))
-    table(rows, ("file", "ours s", "occ s", "time x", "ours PSS MiB", "occ PSS MiB", "mem x", "ours n/m/mat",
+    table(rows, ("file", "ours s", "occ s", "time x", "ours MiB", "occ MiB", "mem x", "ours n/m/mat",
                  "occ n/m/mat", "ours tri", "occ tri", "bytes/tri x"))
 
     def ratios(column: int) -> list[float]:
