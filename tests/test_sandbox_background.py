@@ -131,7 +131,7 @@ def test_on_one_core_the_work_runs_in_place(monkeypatch: pytest.MonkeyPatch) -> 
 @needs_two_cores
 @pytest.mark.parametrize("name", ["cax-if_as1-oc-214.stp", "rounded-cube_rounded-cube.step"])
 def test_a_conversion_measuring_its_parts_beside_the_mesher_reports_what_the_steps_do(
-    name: str, monkeypatch: pytest.MonkeyPatch
+    name: str, monkeypatch: pytest.MonkeyPatch, started: list[int]
 ) -> None:
     path = CORPUS / name
     if not path.is_file():
@@ -140,18 +140,11 @@ def test_a_conversion_measuring_its_parts_beside_the_mesher_reports_what_the_ste
     options = ExportOptions(tolerance=0.05)
     expected_import = import_model(data, "step", "part")  # the steps, each in a sandbox of its own
     expected_export = export_model(expected_import.model, "glb", options)
-    forks: list[int] = []
-    real_start = sandbox._start
-
-    def counted(*args: Any, **kwargs: Any) -> tuple[int, int]:
-        pid, read_end = real_start(*args, **kwargs)
-        forks.append(pid)
-        return pid, read_end
-
-    monkeypatch.setattr(sandbox, "_start", counted)
+    before = len(started)  # the steps' own sandboxes
     monkeypatch.setattr(importing, "BACKGROUND_FACES", 1)  # these small files measured beside, as a large one is
     monkeypatch.setattr(sandbox, "_IN_CHILD", True)  # as in the conversion's one sandbox child
     imported, exported = functions.read_mesh_write(data, "step", "part", "glb", options, None)
+    forks = started[before:]
     assert len(forks) == 1  # the measuring child; the rest ran in place
     assert model_digest(imported.model) == model_digest(expected_import.model)
     assert imported.report == expected_import.report
