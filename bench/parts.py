@@ -18,13 +18,14 @@ from typing import Any
 PLATE_FACES = 1206
 
 
-def fillet_plate() -> Any:
-    """The plate as a build123d ``Part``."""
+def fillet_plate(side: float = 200.0, holes: int = 20) -> Any:
+    """The plate as a build123d ``Part``: a ``side`` x ``side`` x 5 box with a ``holes`` x ``holes`` grid of
+    3 mm-radius holes 10 mm apart, their circular edges filleted 0.5 mm (the defaults: issue 13's 1,206 faces)."""
     import build123d as bd
 
     with bd.BuildPart() as plate:
-        bd.Box(200, 200, 5)
-        with bd.GridLocations(10, 10, 20, 20):
+        bd.Box(side, side, 5)
+        with bd.GridLocations(10, 10, holes, holes):
             bd.Hole(3)
         bd.fillet(plate.edges().filter_by(bd.GeomType.CIRCLE), 0.5)
     return plate.part

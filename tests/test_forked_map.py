@@ -14,7 +14,6 @@ import pickle
 import signal
 from typing import Any
 
-import build123d as bd
 import numpy as np
 import pytest
 from shared_corpus import CORPUS
@@ -158,12 +157,9 @@ def _mapper_in_child() -> bool:
 # -- the mesh ---------------------------------------------------------------------------------------------
 def _holed_plate() -> Any:
     """A 60 x 60 x 5 plate with a 5 x 5 grid of filleted holes: 81 faces, 187 edges."""
-    with bd.BuildPart() as plate:
-        bd.Box(60, 60, 5)
-        with bd.GridLocations(10, 10, 5, 5):
-            bd.Hole(3)
-        bd.fillet(plate.edges().filter_by(bd.GeomType.CIRCLE), 0.5)
-    return plate.part.wrapped
+    from bench.parts import fillet_plate
+
+    return fillet_plate(60.0, 5).wrapped
 
 
 @pytest.fixture(scope="module")
